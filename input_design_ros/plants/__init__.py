@@ -1,0 +1,1 @@
+"""Plants: anything with ``reset()`` / ``step(u)`` that the epoch loop can fly."""
