@@ -1,0 +1,1 @@
+"""Informative input design: the planning problem, convex–concave planners and baselines."""
