@@ -61,6 +61,8 @@ def test_delta_max_vectorised_and_linear_in_amplitude():
     assert d2[0] == 0 and 0 < d2[1] < d2[2]
     # slow sine: closed form (4/pi) sin(pi f dt) ~ 4 f dt
     assert delta_max_from_frequency(1.0, 1e-4, 0.01) == pytest.approx(4e-6, rel=1e-6)
+    with pytest.warns(RuntimeWarning, match="Nyquist"):
+        delta_max_from_frequency(1.0, 1.7, 0.5)
 
 
 def test_relative_peak_factor_known_signals():
@@ -163,7 +165,7 @@ def test_multisine_short_horizon_still_orthogonal():
     """H = 25 at 2 Hz (C172): the reference's reshape made inputs share harmonics here."""
     m = 4
     a = np.full(m, 0.3)
-    d = delta_max_from_frequency(a, 1.7, 0.5)
+    d = delta_max_from_frequency(a, 0.9, 0.5)  # f_max below the 1 Hz Nyquist frequency
     r = orthogonal_multisine(25, 0.5, m, a, 0.1, 1.7, d, np.zeros(m), -a, a, seed=3)
     ks = np.concatenate(r.harmonics)
     assert ks.size == np.unique(ks).size

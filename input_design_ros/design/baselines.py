@@ -33,7 +33,6 @@ Bad arguments (NaN, wrong shapes, negative ``delta_max``, ``u_min > u_max``, ``H
 
 from __future__ import annotations
 
-import logging
 import math
 import warnings
 from dataclasses import dataclass
@@ -53,7 +52,6 @@ __all__ = [
     "relative_peak_factor",
 ]
 
-log = logging.getLogger(__name__)
 
 # Minimum number of samples averaged by delta_max_from_frequency (whole periods are added until
 # at least this many steps are covered); above _MAX_SAMPLES_PER_PERIOD the closed form is used.
@@ -176,6 +174,7 @@ def delta_max_from_frequency(amplitude, f_max, dt):
     to ~1e-5 whenever the sampled sine is not periodic with a short period.
 
     F-16 setting (15 Hz, ``f_max = 1.7`` Hz): ``delta_max ~= 0.444 * amplitude`` per step.
+    ``f_max`` at or above Nyquist (``f_max * dt >= 0.5``) gives a ``RuntimeWarning`` (aliasing).
 
     Parameters
     ----------
@@ -209,6 +208,11 @@ def delta_max_from_frequency(amplitude, f_max, dt):
     except ValueError:
         raise ValueError(f"amplitude shape {amp.shape} and f_max shape {f.shape} do not broadcast") from None
 
+    if (f_b * dt >= 0.5).any():
+        msg = (f"delta_max_from_frequency: f_max {np.unique(f_b[f_b * dt >= 0.5]).tolist()} Hz is at or "
+               f"above the Nyquist frequency {0.5 / dt:g} Hz; the sampled sine aliases, so the "
+               f"result is the mean step of the aliased sequence")
+        warnings.warn(msg, RuntimeWarning, stacklevel=2)
     f_unique, inverse = np.unique(f_b, return_inverse=True)
     unit = np.array([_unit_mean_step(float(fv), dt) for fv in f_unique])
     out = amp_b * unit[inverse].reshape(f_b.shape)
@@ -299,7 +303,6 @@ def _check_start(u_prev, lo, hi, d, what: str) -> None:
                f"sequence ramps into the box at delta_max per step, entering it after "
                f"{steps.tolist()} steps")
         warnings.warn(msg, RuntimeWarning, stacklevel=3)
-        log.warning(msg)
 
 
 def ramp_feasible(u_raw, u_prev, u_min, u_max, delta_max):
@@ -447,7 +450,6 @@ def _select_harmonics(H, dt, m, f_min, f_max, n_components):
                f"1/T = {1 / T:.6g} Hz (T = {T:.6g} s, Nyquist {0.5 / dt:.6g} Hz); widened to "
                f"[{ks[0] / T:.6g}, {ks[-1] / T:.6g}] Hz (harmonics {ks})")
         warnings.warn(msg, RuntimeWarning, stacklevel=3)
-        log.warning(msg)
     ks = np.asarray(ks, dtype=int)
     if n_components is not None and ks.size > m * n_components:
         idx = np.unique(np.round(np.linspace(0, ks.size - 1, m * n_components)).astype(int))
