@@ -1,0 +1,240 @@
+"""Convex–concave planners on a :class:`DesignProblem` (Section IV, appendix).
+
+- ``sdp``: minimise ``tr W_hat^-1`` at each iterate (Schur SDP).  ``W_hat <= W`` so the true
+  objective ``tr W^-1`` never rises from one iterate to the next: no line search or tuning.
+- ``lp``: the paper's surrogate ``max tr W_hat``, iterated the same way (a linear program).
+- ``fw``: Frank–Wolfe on the true objective: each step is the same LP with the gradient of
+  ``tr W^-1`` as its cost, then an exact line search.  It keeps the LP's speed but weights
+  directions by ``W^-2``, so it cannot pour all information into one direction as the plain
+  LP surrogate can; monotone, so it never ends worse than where it starts.
+- ``dopt``: Frank–Wolfe on ``-log det W`` (D-optimal design) with the same machinery.
+
+All planners start from a feasible plan and return feasible plans; every failure becomes a
+status and the fallback plan (hold the last input), never an exception.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .problem import DesignProblem, InfeasibleDesign, trace_gamma
+from .solvers import LinearProgram, SchurSDP
+
+FEAS_TOL = 1e-7
+
+
+@dataclass
+class PlanResult:
+    """A plan in planner coordinates.
+
+    u (H, m) inputs, x (H+1, n) predicted states from x_0, objective = predicted tr Gamma after
+    the plan, history = objective per accepted iterate (history[0] is the starting plan).
+    status: ``optimal`` (converged), ``max_iters``, ``infeasible`` or ``solver_error``; for the
+    last two ``u`` is the fallback plan and ``message`` says why.
+    """
+
+    method: str
+    status: str
+    u: np.ndarray
+    x: np.ndarray
+    objective: float
+    iterations: int
+    solve_time_s: float
+    history: list[float] = field(default_factory=list)
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("optimal", "max_iters")
+
+
+def _finish(problem: DesignProblem, method: str, status: str, v: np.ndarray, it: int, t0: float,
+            history: list[float], message: str = "") -> PlanResult:
+    v = np.clip(v, problem.constraints.lb, problem.constraints.ub)
+    return PlanResult(method, status, problem.inputs(v).copy(), problem.states(v),
+                      problem.objective(v), it, time.perf_counter() - t0, history, message)
+
+
+def fallback(problem: DesignProblem, method: str, status: str, message: str, t0: float) -> PlanResult:
+    v = problem.hold_plan()
+    return _finish(problem, method, status, v, 0, t0, [], message)
+
+
+def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray]):
+    """The best feasible candidate plan (by true objective), else any feasible point."""
+    best, best_f = None, np.inf
+    cons = problem.constraints
+    for c in candidates:
+        c = np.clip(np.asarray(c, float).reshape(-1), cons.lb, cons.ub)
+        if cons.violation(c) <= FEAS_TOL:
+            f = problem.objective(c)
+            if f < best_f:
+                best, best_f = c, f
+    if best is not None:
+        return "optimal", best
+    status, v = lp.solve(np.zeros(problem.nv))
+    return status, v
+
+
+def sinusoid_start(problem: DesignProblem, rng: np.random.Generator) -> np.ndarray:
+    """The reference's start: one sinusoid per input with random amplitude and frequency."""
+    s = problem.spec
+    H, m = problem.H, problem.m
+    half = 0.5 * (np.asarray(s.u_max) - np.asarray(s.u_min))
+    mid = 0.5 * (np.asarray(s.u_max) + np.asarray(s.u_min))
+    t = np.arange(H)[:, None]
+    amp = rng.uniform(0.3, 1.0, m) * half
+    # Fastest frequency the slew limit allows at this amplitude: 2 pi f A <= delta.
+    f_cap = np.asarray(s.delta_max) / (2 * np.pi * np.maximum(amp, 1e-12))
+    freq = rng.uniform(0.2, 1.0, m) * np.minimum(f_cap, 0.5)
+    u = mid + amp * np.sin(2 * np.pi * freq * t + rng.uniform(0, 2 * np.pi, m))
+    from .baselines import ramp_feasible  # the one rate limiter every method shares
+
+    return ramp_feasible(u, problem.u_prev, s.u_min, s.u_max, s.delta_max).reshape(-1)
+
+
+def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray] | None = None,
+             max_iters: int | None = None, tol: float = 1e-3, seed: int = 0) -> PlanResult:
+    """Run the convex–concave procedure (``sdp``/``lp``) or Frank–Wolfe (``fw``/``dopt``)."""
+    t0 = time.perf_counter()
+    try:
+        lp = LinearProgram(problem.constraints)
+        candidates = list(init or []) + [sinusoid_start(problem, np.random.default_rng(seed))]
+        status, v = feasible_start(problem, lp, candidates)
+        if v is None:
+            return fallback(problem, method, "infeasible",
+                            f"no plan satisfies the constraints (HiGHS: {status})", t0)
+        if method == "sdp":
+            return _ccp_sdp(problem, v, max_iters or 10, tol, t0)
+        if method == "lp":
+            return _ccp_lp(problem, lp, v, max_iters or 3, tol, t0)
+        if method in ("fw", "dopt"):
+            return frank_wolfe(problem, lp, v, max_iters or 30, tol, t0, criterion=method)
+        raise ValueError(f"unknown method {method!r}")
+    except InfeasibleDesign as exc:
+        return fallback(problem, method, "infeasible", str(exc), t0)
+    except (np.linalg.LinAlgError, FloatingPointError, RuntimeError) as exc:
+        return fallback(problem, method, "solver_error", f"{type(exc).__name__}: {exc}", t0)
+
+
+def _ccp_sdp(problem, v, max_iters, tol, t0) -> PlanResult:
+    sdp = SchurSDP(problem, problem.constraints)
+    f = problem.objective(v)
+    history = [f]
+    status = "max_iters"
+    it = 0
+    for it in range(1, max_iters + 1):
+        C, L = problem.lmi_affine(problem.z_new(v))
+        st, v_new = sdp.solve(C, L)
+        if v_new is None:
+            if it == 1:
+                return _finish(problem, "sdp", "solver_error", v, 0, t0, history,
+                               f"Clarabel: {st}; returning the feasible starting plan")
+            status = "optimal"
+            break
+        v_new = np.clip(v_new, problem.constraints.lb, problem.constraints.ub)
+        f_new = problem.objective(v_new)
+        if f_new > f:  # only solver inaccuracy can do this: keep the better iterate
+            status = "optimal"
+            break
+        v, f_prev, f = v_new, f, f_new
+        history.append(f)
+        if (f_prev - f) <= tol * abs(f_prev):
+            status = "optimal"
+            break
+    return _finish(problem, "sdp", status, v, it, t0, history)
+
+
+def _ccp_lp(problem, lp, v, max_iters, tol, t0) -> PlanResult:
+    history = [problem.objective(v)]
+    best_v, best_f = None, np.inf
+    status = "max_iters"
+    trw_prev = None
+    it = 0
+    for it in range(1, max_iters + 1):
+        Zc = problem.z_new(v)
+        # d tr(W_hat)/dv_i = 2 <Zc, E_i>: maximise it.
+        grad = 2.0 * np.einsum("at,ati->i", Zc, problem.E)
+        st, v_new = lp.solve(-grad)
+        if v_new is None:
+            if best_v is None:
+                return _finish(problem, "lp", "solver_error", v, 0, t0, history, f"HiGHS: {st}")
+            break
+        v = v_new
+        f = problem.objective(v)
+        history.append(f)
+        if f < best_f:
+            best_v, best_f = v, f
+        Zn = problem.z_new(v)
+        trw = float(np.sum(Zn * Zn))
+        if trw_prev is not None and abs(trw - trw_prev) <= tol * abs(trw_prev):
+            status = "optimal"
+            break
+        trw_prev = trw
+    return _finish(problem, "lp", status, best_v, it, t0, history)
+
+
+def _criterion(problem: DesignProblem, criterion: str):
+    """Value and gradient (w.r.t. the new columns Zn) of the design criterion."""
+    s2 = problem.sigma2
+
+    def value(W):
+        if criterion == "fw":
+            return trace_gamma(W, s2)
+        sign, logdet = np.linalg.slogdet(0.5 * (W + W.T))
+        return -logdet if sign > 0 else np.inf
+
+    def grad_zn(W, Zn):
+        Wi = np.linalg.inv(W)
+        if criterion == "fw":
+            return -2.0 * s2 * (Wi @ Wi) @ Zn
+        return -2.0 * Wi @ Zn
+
+    return value, grad_zn
+
+
+def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw") -> PlanResult:
+    value, grad_zn = _criterion(problem, criterion)
+    Zn = problem.z_new(v)
+    W = problem.W_past + Zn @ Zn.T
+    f = value(W)
+    history = [problem.objective(v)]
+    status = "max_iters"
+    it = 0
+    for it in range(1, max_iters + 1):
+        g = np.einsum("at,ati->i", grad_zn(W, Zn), problem.E)
+        st, s_vertex = lp.solve(g)
+        if s_vertex is None:
+            break
+        direction = s_vertex - v
+        gap = -float(g @ direction)  # >= f - f* for convex f; a stationarity measure otherwise
+        if gap <= tol * abs(f):
+            status = "optimal"
+            break
+        Dn = problem.E @ direction
+        cross = Zn @ Dn.T
+        quad = Dn @ Dn.T
+
+        def along(gamma):
+            return value(W + gamma * (cross + cross.T) + gamma * gamma * quad)
+
+        res = minimize_scalar(along, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-4})
+        gamma = float(res.x) if res.fun < along(1.0) else 1.0
+        f_new = along(gamma)
+        if not f_new < f:
+            status = "optimal"
+            break
+        v = v + gamma * direction
+        Zn = problem.z_new(v)
+        W = problem.W_past + Zn @ Zn.T
+        rel = (f - f_new) / abs(f)
+        f = f_new
+        history.append(problem.objective(v))
+        if rel <= 0.1 * tol:
+            status = "optimal"
+            break
+    return _finish(problem, criterion, status, v, it, t0, history)

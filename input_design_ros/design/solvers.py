@@ -1,0 +1,137 @@
+"""Solver back ends for one convex step: HiGHS for the linear programs, Clarabel for the SDP.
+
+Both are built once per :class:`DesignProblem` (the constraints do not change while the
+convex–concave procedure iterates) and then updated: the LP only changes its cost vector, so
+HiGHS re-solves from the previous basis; the SDP rebuilds only the rows of its matrix cone.
+"""
+
+from __future__ import annotations
+
+import clarabel
+import highspy
+import numpy as np
+import scipy.sparse as sp
+
+from .problem import DesignProblem, LinearConstraints
+
+
+class LinearProgram:
+    """``min c^T v`` over the design constraints, warm-started across cost changes."""
+
+    def __init__(self, cons: LinearConstraints):
+        self.nv = cons.lb.size
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        # One core of two may be busy with a node's other work: keep HiGHS single-threaded.
+        h.setOptionValue("threads", 1)
+        inf = highspy.kHighsInf
+        A = np.vstack([cons.A_ub, cons.A_eq])
+        lower = np.concatenate([np.full(cons.b_ub.size, -inf), cons.b_eq])
+        upper = np.concatenate([cons.b_ub, cons.b_eq])
+        lp = highspy.HighsLp()
+        lp.num_col_ = self.nv
+        lp.num_row_ = A.shape[0]
+        lp.col_cost_ = np.zeros(self.nv)
+        lp.col_lower_ = cons.lb
+        lp.col_upper_ = cons.ub
+        lp.row_lower_ = lower
+        lp.row_upper_ = upper
+        csc = sp.csc_matrix(A)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = csc.indptr
+        lp.a_matrix_.index_ = csc.indices
+        lp.a_matrix_.value_ = csc.data
+        h.passModel(lp)
+        self._h = h
+        self._idx = np.arange(self.nv, dtype=np.int32)
+
+    def solve(self, cost: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """Return ``(status, v)``; status is ``"optimal"``, ``"infeasible"`` or HiGHS' word."""
+        self._h.changeColsCost(self.nv, self._idx, np.asarray(cost, float))
+        self._h.run()
+        status = self._h.getModelStatus()
+        if status == highspy.HighsModelStatus.kOptimal:
+            return "optimal", np.asarray(self._h.getSolution().col_value, float)
+        if status == highspy.HighsModelStatus.kInfeasible:
+            return "infeasible", None
+        return self._h.modelStatusToString(status), None
+
+
+class SchurSDP:
+    """``min tr Y  s.t.  [[Y, I], [I, W_hat(v)]] >= 0`` plus the linear design constraints.
+
+    Variables ``[v; y]`` with y the upper triangle of Y.  Clarabel's PSD cone takes the upper
+    triangle of the 2d x 2d matrix column by column with off-diagonal entries scaled by sqrt 2.
+    """
+
+    def __init__(self, problem: DesignProblem, cons: LinearConstraints, tol: float = 1e-6):
+        d, nv = problem.d, problem.nv
+        self.d, self.nv = d, nv
+        iu, ju = np.triu_indices(d)
+        self.ny = iu.size
+        ymap = -np.ones((d, d), dtype=int)
+        ymap[iu, ju] = np.arange(self.ny)
+        ymap[ju, iu] = np.arange(self.ny)
+        nx = nv + self.ny
+        eye_v = sp.eye(nv, format="csr")
+        lin = sp.vstack([
+            sp.csr_matrix(cons.A_eq), sp.csr_matrix(cons.A_ub), eye_v, -eye_v,
+        ])
+        self.A_lin = sp.hstack([lin, sp.csr_matrix((lin.shape[0], self.ny))]).tocsc()
+        self.b_lin = np.concatenate([cons.b_eq, cons.b_ub, cons.ub, -cons.lb])
+        self.n_eq = cons.b_eq.size
+        self.n_ineq = self.b_lin.size - self.n_eq
+        # Column-major upper triangle of the 2d x 2d matrix.
+        D2 = 2 * d
+        cols = np.concatenate([np.full(j + 1, j) for j in range(D2)])
+        rows = np.concatenate([np.arange(j + 1) for j in range(D2)])
+        self.scale = np.where(rows == cols, 1.0, np.sqrt(2.0))
+        self.psd_dim = D2
+        in_y = cols < d
+        in_w = rows >= d
+        self.k_y = np.flatnonzero(in_y)
+        self.y_col = nv + ymap[rows[in_y], cols[in_y]]
+        self.k_w = np.flatnonzero(in_w)
+        self.w_ab = (rows[in_w] - d, cols[in_w] - d)
+        k_i = np.flatnonzero((rows < d) & (cols >= d) & (rows == cols - d))
+        self.b_const = np.zeros(rows.size)
+        self.b_const[k_i] = np.sqrt(2.0)  # the identity block
+        self.q = np.zeros(nx)
+        self.q[nv + ymap[np.arange(d), np.arange(d)]] = 1.0
+        self.P = sp.csc_matrix((nx, nx))
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.tol_gap_abs = tol
+        s.tol_gap_rel = tol
+        s.tol_feas = tol
+        s.max_threads = 1
+        # Measured at F-16 size (n=13, m=4, H=105): faer's supernodal LDL suits the dense block
+        # that W_hat(v) puts on every input, and iterative refinement doubled the solve time
+        # without changing the plan (every iterate is checked against the true objective).
+        s.direct_solve_method = "faer"
+        s.iterative_refinement_enable = False
+        self.settings = s
+        self.cones = [clarabel.ZeroConeT(self.n_eq), clarabel.NonnegativeConeT(self.n_ineq),
+                      clarabel.PSDTriangleConeT(D2)]
+
+    def solve(self, C: np.ndarray, L: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """Solve with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv); return (status, v)."""
+        a, b = self.w_ab
+        scale_w = self.scale[self.k_w]
+        nrow = self.scale.size
+        # s = b - A x: Y entries enter with -scale, W_hat entries with -scale * L.
+        Ay = sp.csc_matrix((-self.scale[self.k_y], (self.k_y, self.y_col)), shape=(nrow, self.nv + self.ny))
+        Lw = -(scale_w[:, None] * L[a, b, :])
+        Aw = sp.csc_matrix(np.hstack([Lw, np.zeros((Lw.shape[0], self.ny))]))
+        Aw = sp.csc_matrix((Aw.tocoo().data, (self.k_w[Aw.tocoo().row], Aw.tocoo().col)),
+                           shape=(nrow, self.nv + self.ny))
+        b_psd = self.b_const.copy()
+        b_psd[self.k_w] = scale_w * C[a, b]
+        A = sp.vstack([self.A_lin, Ay + Aw]).tocsc()
+        bvec = np.concatenate([self.b_lin, b_psd])
+        solver = clarabel.DefaultSolver(self.P, self.q, A, bvec, self.cones, self.settings)
+        sol = solver.solve()
+        status = str(sol.status)
+        if status.endswith("Solved"):  # Solved or AlmostSolved
+            return "optimal", np.asarray(sol.x[: self.nv], float)
+        return status, None
