@@ -194,7 +194,9 @@ def test_raw_subscription_gets_exact_cdr_bytes(ros_node, publisher, topic):
         assert data[:4] == b'\x00\x01\x00\x00', data[:4].hex()
         msg = deserialize_message(data, JointState)
         _check_joint_state(msg)
-        # Re-serialising gives the same payload; rclpy's buffer may be longer than the
-        # payload (trailing padding), so compare the received length only.
+        # Round trip through rclpy's serializer gives the same message back. Not the same
+        # bytes: CDR alignment padding is unspecified (the publisher's padding bytes are
+        # whatever was in its buffer), and rclpy's buffer can run past the payload.
         again = serialize_message(msg)
-        assert again[:len(data)] == data
+        assert len(again) >= len(data)
+        assert deserialize_message(again[:len(data)], JointState) == msg
