@@ -40,8 +40,8 @@
        once with
          echo "yaml file://$PWD/rosdep.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-input-design-ros.list
          rosdep update
-       before `rosdep install --from-paths src --ignore-src -y`. The exact versions this
-       project is tested with are in requirements.lock. -->
+       before running rosdep install (see README). The exact versions this project is
+       tested with are in requirements.lock. -->
   <exec_depend>python3-cvxpy-pip</exec_depend>
   <exec_depend>python3-clarabel-pip</exec_depend>
   <exec_depend>python3-highspy-pip</exec_depend>

@@ -174,6 +174,29 @@ def _ros2_run_executables(package: str) -> dict[str, Path]:
     return found
 
 
+def test_package_xml_is_a_format_3_ament_python_manifest():
+    import xml.etree.ElementTree as ET
+
+    import yaml
+
+    root = ET.parse(SOURCE / 'package.xml').getroot()  # fails on e.g. `--` inside a comment
+    assert root.tag == 'package' and root.get('format') == '3'
+    assert root.findtext('name') == PACKAGE
+    assert root.findtext('export/build_type') == 'ament_python'
+    assert root.find('maintainer').get('email') and root.findtext('license')
+    exec_depends = {e.text for e in root.findall('exec_depend')}
+    for msg_pkg in ('rclpy', 'std_msgs', 'sensor_msgs', 'nav_msgs', 'trajectory_msgs',
+                    'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs'):
+        assert msg_pkg in exec_depends, f'package.xml lacks <exec_depend>{msg_pkg}</exec_depend>'
+    assert 'python3-pytest' in {e.text for e in root.findall('test_depend')}
+    # pip keys rosdistro lacks must be defined in rosdep.yaml (python3-cvxpy-pip is upstream)
+    local = yaml.safe_load((SOURCE / 'rosdep.yaml').read_text())
+    for key in sorted(exec_depends):
+        if key.endswith('-pip') and key != 'python3-cvxpy-pip':
+            assert key in local, f'{key} is neither in rosdistro nor in rosdep.yaml'
+            assert local[key]['ubuntu']['pip']['packages'], key
+
+
 def test_setup_py_declares_the_cli():
     assert EXECUTABLES.get('input-design') == 'input_design_ros.cli:main', EXECUTABLES
     assert 'test' not in SETUP_PY['packages'] and PACKAGE in SETUP_PY['packages']
