@@ -1,0 +1,215 @@
+"""Plan the next inputs in data units: the one entry point the CLI, the epoch loop and the
+planner node call.
+
+The model and statistics come in normalised coordinates (a :class:`Scaling`); bounds, states
+and the returned plan are in the data's own units.  ``objective`` is the predicted
+``tr Gamma`` in normalised units after the plan is flown, with the identified ``sigma2``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..identification import LeastSquaresFit, Scaling
+from . import baselines
+from .ccp import PlanResult, fallback, plan_ccp
+from .problem import DesignProblem, DesignSpec, InfeasibleDesign
+
+PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
+BASELINES = ("multisine", "random", "prbs")
+METHODS = PLANNERS + BASELINES
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Everything a plan needs besides the model, in data units.
+
+    u_min/u_max (m,): input bounds, absolute unless ``u_bounds_relative`` (then about ``u_trim``).
+    delta_max (m,): slew limit per step.  x_min/x_max (n,) absolute, +-inf where unbounded.
+    trim_return: indices of states that must end within ``trim_return_tol`` (data units) of
+    ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
+    """
+
+    horizon_steps: int
+    u_min: np.ndarray
+    u_max: np.ndarray
+    delta_max: np.ndarray
+    dt: float
+    u_trim: np.ndarray | None = None
+    u_bounds_relative: bool = False
+    x_min: np.ndarray | None = None
+    x_max: np.ndarray | None = None
+    x_trim: np.ndarray | None = None
+    beta: float = 1.96
+    trim_return: tuple[int, ...] = ()
+    trim_return_tol: np.ndarray | float = 0.0
+    terminal_input_hold: bool = False
+    ccp_max_iters: int | None = None
+    ccp_tol: float = 1e-3
+    sdp_init: str = "best"
+    starts: tuple[str, ...] = ("prbs", "random")
+    f_min: float | None = None
+    f_max: float | None = None
+    seed: int = 0
+
+    def input_box(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
+        if self.u_bounds_relative:
+            trim = np.zeros_like(lo) if self.u_trim is None else np.asarray(self.u_trim, float)
+            lo, hi = trim + lo, trim + hi
+        return lo, hi
+
+
+@dataclass
+class Plan:
+    """A plan in data units.  u (H, m) applied after the last sample, x (H+1, n) predicted
+    from the last measured state.  ``feasible`` is False for a baseline that breaks a state or
+    terminal constraint (baselines do not know the model)."""
+
+    method: str
+    status: str
+    u: np.ndarray
+    x: np.ndarray
+    objective: float
+    solve_time_s: float
+    iterations: int
+    history: list[float] = field(default_factory=list)
+    message: str = ""
+    feasible: bool = True
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method, "status": self.status, "u": self.u.tolist(),
+            "x": self.x.tolist(), "objective": self.objective,
+            "solve_time_s": self.solve_time_s, "iterations": self.iterations,
+            "history": self.history, "message": self.message, "feasible": self.feasible,
+        }
+
+
+def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0: np.ndarray,
+                  u_prev: np.ndarray, settings: PlanSettings) -> DesignProblem:
+    """The design problem in normalised coordinates from data-unit settings."""
+    n, m = fit.n, fit.m
+    lo, hi = settings.input_box()
+    sx, su = scaling.x_scale, scaling.u_scale
+    x_min = None if settings.x_min is None else scaling.x(np.asarray(settings.x_min, float))
+    x_max = None if settings.x_max is None else scaling.x(np.asarray(settings.x_max, float))
+    x_trim = np.zeros(n) if settings.x_trim is None else np.asarray(settings.x_trim, float)
+    tol = np.broadcast_to(np.asarray(settings.trim_return_tol, float), (len(settings.trim_return),))
+    idx = list(settings.trim_return)
+    spec = DesignSpec(
+        horizon=settings.horizon_steps,
+        u_min=scaling.u(lo), u_max=scaling.u(hi),
+        delta_max=np.asarray(settings.delta_max, float) / su,
+        x_min=x_min, x_max=x_max, beta=settings.beta,
+        trim_return=tuple(idx), trim_return_tol=tol / sx[idx] if idx else None,
+        x_target=scaling.x(x_trim), terminal_input_hold=settings.terminal_input_hold,
+    )
+    return DesignProblem(fit.A, fit.B, fit.sigma2, W_past, scaling.x(x0), scaling.u(u_prev), spec)
+
+
+def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndarray, m: int,
+                    seed: int) -> np.ndarray:
+    """(H, m) baseline sequence in data units within the same amplitude and slew limits."""
+    s = problem_settings
+    H = s.horizon_steps
+    lo, hi = s.input_box()
+    delta = np.asarray(s.delta_max, float)
+    u_prev = np.asarray(u_prev, float)
+    if method == "multisine":
+        nyquist = 0.5 / s.dt
+        f_max = s.f_max if s.f_max is not None else 0.8 * nyquist
+        f_min = s.f_min if s.f_min is not None else 1.0 / (H * s.dt)
+        amp = 0.5 * (hi - lo)
+        return baselines.orthogonal_multisine(H, s.dt, m, amp, f_min, f_max, delta, u_prev,
+                                              lo, hi, seed).u
+    if method == "random":
+        return baselines.random_markov(H, m, delta, u_prev, lo, hi, seed)
+    if method == "prbs":
+        return baselines.prbs(H, m, s.dt, delta, u_prev, lo, hi, seed)
+    raise ValueError(f"unknown baseline {method!r}")
+
+
+def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling,
+                x0: np.ndarray, u_prev: np.ndarray, settings: PlanSettings,
+                warm_start: np.ndarray | None = None) -> Plan:
+    """Plan ``settings.horizon_steps`` inputs with ``method`` (one of :data:`METHODS`).
+
+    fit: the normalised-coordinate fit (A, B, sigma2); W_past (d x d) = Z Z^T of the normalised
+    data so far; x0 (n,) last measured state and u_prev (m,) last applied input, data units.
+    warm_start (H, m), data units: e.g. the previous epoch's plan, tried as a starting point.
+    Never raises for infeasible or degenerate designs: the status says what happened and the
+    plan is then the safe fallback (hold the last input, moved into the box at the slew limit).
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    t0 = time.perf_counter()
+    try:
+        problem = build_problem(fit, W_past, scaling, x0, u_prev, settings)
+    except InfeasibleDesign as exc:
+        return _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, str(exc), t0)
+    seed = settings.seed
+    if method in BASELINES:
+        u = baseline_inputs(method, settings, u_prev, fit.m, seed)
+        v = scaling.u(u.T).T.reshape(-1)
+        violation = problem.constraints.violation(v)
+        f = problem.objective(v)
+        out = Plan(method, "optimal", u, scaling.x_data(problem.states(v).T).T, f,
+                   time.perf_counter() - t0, 0, [f])
+        out.feasible = violation <= 1e-6
+        if not out.feasible:
+            out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
+        return out
+    init = []
+    if warm_start is not None:
+        init.append(scaling.u(np.asarray(warm_start, float).T).T.reshape(-1))
+    if not (method == "sdp" and settings.sdp_init == "sinusoid"):
+        # The objective has many local optima; every planner starts from the best of a few
+        # cheap feasible signals (its own sinusoid start is always among them).
+        for b in settings.starts:
+            u = baseline_inputs(b, settings, u_prev, fit.m, seed)
+            init.append(scaling.u(u.T).T.reshape(-1))
+    iters, tol = settings.ccp_max_iters, settings.ccp_tol
+    if method == "auto":
+        res = _auto(problem, init, iters, tol, seed)
+    elif method == "sdp" and settings.sdp_init == "best":
+        start = plan_ccp(problem, "fw", init, None, tol, seed)
+        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed)
+    else:
+        res = plan_ccp(problem, method, init, iters, tol, seed)
+    return _finalise(res, problem, scaling, settings, u_prev, t0)
+
+
+def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, settings: PlanSettings,
+              u_prev: np.ndarray, t0: float) -> Plan:
+    """Data-unit plan with the limits enforced exactly (solvers are accurate to ~1e-7)."""
+    lo, hi = settings.input_box()
+    u = baselines.ramp_feasible(scaling.u_data(res.u.T).T, u_prev, lo, hi,
+                                np.asarray(settings.delta_max, float))
+    v = scaling.u(u.T).T.reshape(-1)
+    return Plan(
+        method=res.method, status=res.status, u=u, x=scaling.x_data(problem.states(v).T).T,
+        objective=problem.objective(v), solve_time_s=time.perf_counter() - t0,
+        iterations=res.iterations, history=list(res.history), message=res.message,
+    )
+
+
+def _auto(problem, init, iters, tol, seed) -> PlanResult:
+    """Frank–Wolfe from the best of the LP plan and the starts: never worse than either."""
+    lp = plan_ccp(problem, "lp", init, iters, tol, seed)
+    cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
+    res = plan_ccp(problem, "fw", cands, iters, tol, seed)
+    res.method = "auto"
+    return res
+
+
+def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, t0) -> Plan:
+    """Safe plan when the problem cannot even be built (e.g. bounds narrower than the margin)."""
+    relaxed = PlanSettings(**{**settings.__dict__, "x_min": None, "x_max": None,
+                              "trim_return": (), "trim_return_tol": 0.0})
+    problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
+    res = fallback(problem, method, "infeasible", message, t0)
+    return _finalise(res, problem, scaling, settings, u_prev, t0)

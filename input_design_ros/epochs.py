@@ -1,0 +1,117 @@
+"""Algorithm 1: identify -> plan -> fly the plan -> append the data -> replan, over any plant.
+
+The loop keeps :class:`SufficientStats` in normalised coordinates (the :class:`Scaling` is
+fixed from the initial data so objectives of different epochs and methods compare), adds every
+flown sample online, and refits after each epoch.  The same functions serve the planner node.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .design.planner import Plan, PlanSettings, plan_inputs
+from .identification import LeastSquaresFit, Scaling, SufficientStats
+from .plants.base import Plant
+
+
+@dataclass
+class EpochRecord:
+    """One epoch.  ``predicted`` is the plan's predicted tr Gamma; ``trace_gamma``/``rmse``
+    come from the refit after flying it (normalised units); ``rmse_truth`` is the parameter
+    RMSE against the true model in the same normalised coordinates (nan without truth)."""
+
+    epoch: int
+    samples: int
+    flight_time_s: float
+    predicted: float
+    trace_gamma: float
+    trace_cov: float
+    rmse: float
+    rmse_truth: float
+    solve_time_s: float
+    status: str
+    iterations: int
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class EpochRun:
+    method: str
+    scaling: Scaling
+    records: list[EpochRecord] = field(default_factory=list)
+    plans: list[Plan] = field(default_factory=list)
+    X: np.ndarray | None = None  # n x (k+1) all states flown, data units
+    U: np.ndarray | None = None  # m x k all inputs applied
+
+
+def truth_rmse(fit_scaled: LeastSquaresFit, scaling: Scaling, truth) -> float:
+    """Entry-wise RMSE of [A B] against the truth (data units) in normalised coordinates."""
+    if truth is None:
+        return float("nan")
+    A_s, B_s = scaling.model_to_scaled(*truth)
+    err = np.hstack([fit_scaled.A - A_s, fit_scaled.B - B_s])
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def start_stats(X0: np.ndarray, U0: np.ndarray, scaling: Scaling) -> SufficientStats:
+    return SufficientStats.from_data(scaling.x(X0), scaling.u(U0))
+
+
+def fly(plant: Plant, x: np.ndarray, u_seq: np.ndarray, stats: SufficientStats, scaling: Scaling):
+    """Apply u_seq (H, m) from measured state x; add every sample to stats; return the flown
+    states (n, H+1) starting at x and the inputs the plant accepted (m, H)."""
+    xs = [np.asarray(x, float)]
+    us = []
+    for u in u_seq:
+        u_applied = np.clip(u, plant.u_min, plant.u_max)
+        x_next = plant.step(u_applied)
+        stats.add(scaling.x(xs[-1]), scaling.u(u_applied), scaling.x(x_next))
+        xs.append(np.asarray(x_next, float))
+        us.append(u_applied)
+    return np.array(xs).T, np.array(us).T
+
+
+def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSettings,
+               method: str, epochs: int, truth=None, scaling: Scaling | None = None,
+               on_epoch: Callable[[EpochRecord], None] | None = None) -> EpochRun:
+    """Run ``epochs`` rounds of Algorithm 1 from initial data X0 (n x (k+1)), U0 (m x k).
+
+    The plant must be in the state X0[:, -1] (the caller flew the initial data on it).  The
+    scaling defaults to the initial data's ranges about the plant's trim.
+    """
+    if scaling is None:
+        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
+    stats = start_stats(X0, U0, scaling)
+    run = EpochRun(method, scaling)
+    Xs, Us = [np.asarray(X0, float)], [np.asarray(U0, float)]
+    x, u_prev = Xs[0][:, -1], Us[0][:, -1]
+    fit = stats.fit()
+    run.records.append(EpochRecord(0, int(stats.count), stats.count * plant.dt, float("nan"),
+                                   fit.trace_gamma, fit.trace_cov, fit.rmse,
+                                   truth_rmse(fit, scaling, truth), 0.0, "initial", 0))
+    warm = None
+    for e in range(1, epochs + 1):
+        t0 = time.perf_counter()
+        plan = plan_inputs(method, fit, stats.ZZ, scaling, x, u_prev, settings, warm_start=warm)
+        solve = time.perf_counter() - t0
+        Xf, Uf = fly(plant, x, plan.u, stats, scaling)
+        Xs.append(Xf[:, 1:])
+        Us.append(Uf)
+        x, u_prev, warm = Xf[:, -1], Uf[:, -1], plan.u
+        fit = stats.fit()
+        rec = EpochRecord(e, int(stats.count), stats.count * plant.dt, plan.objective,
+                          fit.trace_gamma, fit.trace_cov, fit.rmse,
+                          truth_rmse(fit, scaling, truth), solve, plan.status, plan.iterations)
+        run.records.append(rec)
+        run.plans.append(plan)
+        if on_epoch is not None:
+            on_epoch(rec)
+    run.X = np.hstack(Xs)
+    run.U = np.hstack(Us)
+    return run
