@@ -1,0 +1,170 @@
+"""Dynamic mode decomposition with control (Proctor et al. 2016), as in the paper (III.A).
+
+``Z = [X; U] ~ U_t S_t V_t^*`` truncated at rank p; ``X' ~ U_h S_h V_h^*`` truncated at r;
+``A_tilde = U_h^* X' V_t S_t^-1 U_t1^* U_h`` (r x r), ``B_tilde = U_h^* X' V_t S_t^-1 U_t2^*``
+(r x m), and the state is reduced by ``x = U_h x_tilde``.  The planner then runs unchanged on
+``(A_tilde, B_tilde)`` with ``Gamma_tilde = sigma2 (Z_tilde Z_tilde^T)^-1``,
+``Z_tilde = [U_h^* X; U]``.
+
+Both SVDs come from one Gram matrix of the snapshots (the method of snapshots): with n >> k
+the cost is one ``n k^2`` product, every quantity above except the basis itself is then a
+k x k computation, and only the first p and r singular vectors are ever formed.  It is exact
+for the kept modes; the Gram matrix squares the condition number, so singular values below
+~1e-8 of the largest are not resolved, which the truncation discards anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .identification import DataError, SufficientStats, check_finite, split_snapshots
+
+
+@dataclass(frozen=True)
+class DMDcModel:
+    """Reduced model.  basis (n x r) orthonormal POD modes of X'; A (r x r), B (r x m) reduced
+    dynamics; sv_z (p,), sv_x (r,) kept singular values; energy_z, energy_x the fractions of
+    ``||Z||_F^2`` and ``||X'||_F^2`` they capture; sigma2 and gamma the reduced noise variance
+    and covariance ``sigma2 (Z_tilde Z_tilde^T)^-1`` ((r+m) x (r+m))."""
+
+    A: np.ndarray
+    B: np.ndarray
+    basis: np.ndarray
+    sv_z: np.ndarray
+    sv_x: np.ndarray
+    energy_z: float
+    energy_x: float
+    sigma2: float
+    gamma: np.ndarray
+    samples: int
+
+    @property
+    def r(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def p(self) -> int:
+        return self.sv_z.size
+
+    @property
+    def trace_gamma(self) -> float:
+        return float(np.trace(self.gamma))
+
+    def project(self, X: np.ndarray) -> np.ndarray:
+        """Full states (n,) or (n, k) -> reduced coordinates (r,) or (r, k)."""
+        return self.basis.T @ X
+
+    def lift(self, Xr: np.ndarray) -> np.ndarray:
+        """Reduced coordinates -> full states."""
+        return self.basis @ Xr
+
+    def predict(self, x: np.ndarray, u_seq: np.ndarray) -> np.ndarray:
+        """Full-state prediction (n, H+1) from x (n,) under inputs u_seq (H, m)."""
+        z = self.project(x)
+        out = [z]
+        for u in np.atleast_2d(u_seq):
+            z = self.A @ z + self.B @ u
+            out.append(z)
+        return self.lift(np.array(out).T)
+
+    def reduced_stats(self, X: np.ndarray, U: np.ndarray) -> SufficientStats:
+        """Sufficient statistics of the data in reduced coordinates, for the planner and for
+        online updates (project each new sample with :meth:`project` and ``add`` it)."""
+        X, U, Xn = split_snapshots(X, U)
+        return SufficientStats.from_data(self.project(X), U, self.project(Xn))
+
+
+# Eigenvalues of a Gram matrix are accurate to ~eps * largest, so singular values below
+# sqrt(eps) ~ 1.5e-8 of the largest are noise; 1e-7 leaves a margin.
+SV_RTOL = 1e-7
+
+
+def _rank(sv: np.ndarray, rank: int | None, energy: float | None, total: float, name: str,
+          cap: int) -> int:
+    nonzero = min(int(np.sum(sv > sv[0] * SV_RTOL)), cap)
+    if rank is not None:
+        if rank < 1:
+            raise DataError(f"{name} must be at least 1, got {rank}")
+        return min(int(rank), nonzero)
+    if energy is None:
+        return nonzero
+    if not 0.0 < energy <= 1.0:
+        raise DataError(f"energy threshold must be in (0, 1], got {energy}")
+    cum = np.cumsum(sv**2) / total
+    return int(min(np.searchsorted(cum, energy - 1e-12) + 1, sv.size))
+
+
+def _top_eig(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    w, V = np.linalg.eigh(G)
+    w, V = w[::-1], V[:, ::-1]
+    return np.sqrt(np.clip(w, 0.0, None)), V
+
+
+def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = None,
+         energy: float | None = None, Xnext: np.ndarray | None = None) -> DMDcModel:
+    """DMDc from snapshots X (n x (k+1)) and U (m x k) (or X, X' both n x k via ``Xnext``).
+
+    p: rank for Z; r: rank for X' (r <= p); or ``energy`` in (0, 1] picks both as the smallest
+    ranks capturing that fraction of the squared singular values (the paper used 0.9 for the
+    cylinder).  Defaults: all numerically nonzero modes (DMDc then equals least squares).
+    """
+    consecutive = Xnext is None
+    S = np.asarray(X, dtype=float)
+    X, U, Xn = split_snapshots(X, U, Xnext)
+    check_finite("X", X)
+    check_finite("X'", Xn)
+    check_finite("U", U)
+    n, k = X.shape
+    m = U.shape[0]
+    # Gram matrices of the snapshots: everything below is k x k work.  Consecutive snapshots
+    # share all but one column, so one (k+1) x (k+1) product gives all three blocks.
+    if consecutive:
+        G = S.T @ S
+        GX, GXn, GXXn = G[:-1, :-1], G[1:, 1:], G[:-1, 1:]
+    else:
+        GX, GXn, GXXn = X.T @ X, Xn.T @ Xn, X.T @ Xn
+    GZ = GX + U.T @ U
+    sz, Vz = _top_eig(GZ)
+    sx, Vx = _top_eig(GXn)
+    if sz[0] <= 0 or sx[0] <= 0:
+        raise DataError("all snapshots are zero")
+    p = _rank(sz, p, energy, float(np.sum(sz**2)), "p", n + m)
+    r = _rank(sx, r, energy, float(np.sum(sx**2)), "r", n)
+    if energy is not None:
+        # Z must keep at least as many modes as the reduced regressors [x_tilde; u].
+        p = max(p, min(r + m, _rank(sz, None, None, 0.0, "p", n + m)))
+    if r > p:
+        raise DataError(f"r = {r} exceeds p = {p}: the output space cannot be richer than Z")
+    if k <= r + m:
+        raise DataError(f"too few samples: {k} for r + m = {r + m} reduced regressors")
+    Sz, Vz = sz[:p], Vz[:, :p]
+    Sx, Vx = sx[:r], Vx[:, :r]
+    # U_t = Z V_t S_t^-1 split into state rows (U_t1 = X V_t S_t^-1) and input rows.
+    Ut2 = (U @ Vz) / Sz
+    # U_h = X' V_h S_h^-1, so U_h^* X' = S_h V_h^*  and  U_t1^* U_h = S_t^-1 V_t^* X^T X' V_h S_h^-1.
+    UhXn = Sx[:, None] * Vx.T  # r x k
+    core = UhXn @ (Vz / Sz)  # U_h^* X' V_t S_t^-1, r x p
+    Ut1_Uh = ((Vz / Sz).T @ GXXn @ Vx) / Sx  # p x r
+    A = core @ Ut1_Uh
+    B = core @ Ut2.T
+    basis = (Xn @ Vx) / Sx
+    # Reduced data: X_tilde = U_h^* X = S_h^-1 V_h^* X'^T X.
+    Xr = (Vx.T @ GXXn.T) / Sx[:, None]
+    Xnr = UhXn
+    resid = Xnr - A @ Xr - B @ U
+    dof = k - r - m
+    sigma2 = float(np.sum(resid**2)) / (r * dof)
+    Zr = np.vstack([Xr, U])
+    W = Zr @ Zr.T
+    try:
+        gamma = sigma2 * np.linalg.inv(W)
+    except np.linalg.LinAlgError as exc:
+        raise DataError(f"reduced data are rank-deficient ({exc}); excite every input") from exc
+    return DMDcModel(
+        A=A, B=B, basis=basis, sv_z=Sz, sv_x=Sx,
+        energy_z=float(np.sum(Sz**2) / np.sum(sz**2)),
+        energy_x=float(np.sum(Sx**2) / np.sum(sx**2)),
+        sigma2=sigma2, gamma=gamma, samples=k,
+    )
