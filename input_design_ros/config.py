@@ -148,8 +148,8 @@ def plan_settings(params: dict, state_names: Sequence[str], control_names: Seque
     if trim_idx and np.any(tol < 0):
         raise ConfigError("trim_return_tol must be >= 0")
     sdp_init = params.get("sdp_init", "best")
-    if sdp_init not in ("best", "sinusoid"):
-        raise ConfigError(f"sdp_init must be 'best' or 'sinusoid', got {sdp_init!r}")
+    if sdp_init not in ("best", "sinusoid", "fw"):
+        raise ConfigError(f"sdp_init must be 'best', 'sinusoid' or 'fw', got {sdp_init!r}")
     starts = tuple(params.get("starts", ("prbs", "random")) or ())
     unknown = [s for s in starts if s not in ("multisine", "random", "prbs")]
     if unknown:

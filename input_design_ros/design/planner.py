@@ -21,6 +21,7 @@ from .problem import DesignProblem, DesignSpec, InfeasibleDesign
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
 METHODS = PLANNERS + BASELINES
+SIGMA2_FLOOR = 1e-12
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class PlanSettings:
     terminal_input_hold: bool = False
     ccp_max_iters: int | None = None
     ccp_tol: float = 1e-3
-    sdp_init: str = "best"
+    sdp_init: str = "best"  # best of the starts | sinusoid (the reference) | fw (FW, then SDP)
     starts: tuple[str, ...] = ("prbs", "random")
     f_min: float | None = None
     f_max: float | None = None
@@ -108,7 +109,10 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
         trim_return=tuple(idx), trim_return_tol=tol / sx[idx] if idx else None,
         x_target=scaling.x(x_trim), terminal_input_hold=settings.terminal_input_hold,
     )
-    return DesignProblem(fit.A, fit.B, fit.sigma2, W_past, scaling.x(x0), scaling.u(u_prev), spec)
+    # Noise-free data give sigma2 = 0: tr Gamma is then 0 for every plan, but its minimiser
+    # (which scales linearly with sigma2) is still the informative plan, so design on a floor.
+    sigma2 = max(fit.sigma2, SIGMA2_FLOOR)
+    return DesignProblem(fit.A, fit.B, sigma2, W_past, scaling.x(x0), scaling.u(u_prev), spec)
 
 
 def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndarray, m: int,
@@ -168,14 +172,15 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
         init.append(scaling.u(np.asarray(warm_start, float).T).T.reshape(-1))
     if not (method == "sdp" and settings.sdp_init == "sinusoid"):
         # The objective has many local optima; every planner starts from the best of a few
-        # cheap feasible signals (its own sinusoid start is always among them).
+        # cheap feasible signals (the reference's sinusoid start is always among them).
         for b in settings.starts:
             u = baseline_inputs(b, settings, u_prev, fit.m, seed)
             init.append(scaling.u(u.T).T.reshape(-1))
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
     if method == "auto":
         res = _auto(problem, init, iters, tol, seed)
-    elif method == "sdp" and settings.sdp_init == "best":
+    elif method == "sdp" and settings.sdp_init == "fw":
+        # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
         start = plan_ccp(problem, "fw", init, None, tol, seed)
         res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed)
     else:
