@@ -39,7 +39,8 @@ converted with the FCS file's surface scaling:
 
 - elevator: ``elevator-pos-rad = 0.436 * norm``  ->  1 deg = 0.0400
 - aileron: ``0.375 rad * mach gain (1 - 0.85 M = 0.61 at M 0.46) * norm``  ->  1 deg = 0.076
-- rudder: ``0.524 * norm``  ->  1 deg = 0.0333
+- rudder: ``0.524 * norm``  ->  1 deg = 0.0333 (the yaw damper then takes back ~25 % of it
+  within one design step)
 - throttle: +-0.05 (throttle-cmd-norm; the F-16's FCS doubles it into throttle-pos-norm).
 
 The aileron figure depends on Mach; re-derive it (``test_jsbsim_plant`` measures it) when
