@@ -222,6 +222,10 @@ def test_heading_is_unwrapped():
     assert p.fdm['attitude/psi-rad'] > math.pi  # JSBSim's own heading wrapped to ~2 pi...
     assert psi.min() - psi[0] < -2 * DEG  # ...the plant's turned left of the trim heading
     assert np.abs(np.diff(psi)).max() < 0.05  # without a 2 pi jump
+    for _ in range(2):  # and a new flight starts at the trim heading, not on the last branch
+        assert abs(p.reset()[i]) < 1e-9
+        for _ in range(60):
+            p.step(np.array([0.0, -p.u_max[1], 0.0, 0.0]))  # a steady roll: many turns
 
 
 # -- the truth -----------------------------------------------------------------------------
@@ -276,6 +280,8 @@ def test_truth_refuses_an_open_state_vector():
     p = JSBSimPlant(aircraft='f16', states=['vt', 'alpha', 'beta', 'phi', 'theta', 'p', 'q', 'r'])
     with pytest.raises(TruthError, match='Alt'):
         p.truth()
+    with pytest.raises(TruthError, match='truth_ignore'):
+        JSBSimPlant(aircraft='f16', truth_ignore=['Altitude']).truth()
     frozen = JSBSimPlant(aircraft='f16', states=['vt', 'alpha', 'beta', 'phi', 'theta', 'p', 'q', 'r'],
                          truth_ignore=['Alt'])
     assert frozen.truth()[0].shape == (8, 8)

@@ -418,6 +418,9 @@ def map_linearization(
     not closed on the plant's vector and :class:`TruthError` says what is missing.
     """
     names = list(lin.x_names)
+    unknown = sorted(set(ignore) - set(names))
+    if unknown:
+        raise TruthError(f"truth_ignore: {unknown} are not FGLinearization states; they are {names}")
     trim = dict(zip(names, lin.x0))
     rows = []
     for s in states:
@@ -550,6 +553,7 @@ class JSBSimPlant:
         self._truth_d: tuple[np.ndarray, np.ndarray] | None = None
         self._rng = np.random.default_rng(cfg.seed)
         self._fdm = None
+        self._prev_raw = None
 
         if cfg.compute_truth:
             t0 = time.perf_counter()
@@ -641,8 +645,9 @@ class JSBSimPlant:
                 'fcs/throttle-cmd-norm', 'aero/alpha-rad', 'attitude/theta-rad',
             )
         }
+        # A new flight: wrapped angles start in (-pi, pi], not on the last flight's branch.
+        self._prev_raw = None
         raw = self._raw_state()
-        self._prev_raw = raw.copy()
         self.x_trim = raw.copy()
         self.time = 0.0
         self.last_clamped = False
@@ -703,9 +708,9 @@ class JSBSimPlant:
     def _raw_state(self) -> np.ndarray:
         raw = np.array([nd.get_double_value() for nd in self._state_nodes]) * self._scales
         if self._wrap.any():  # unwrap against the previous sample: continuous heading
-            prev = getattr(self, '_prev_raw', raw)
-            d = raw - prev
-            raw = np.where(self._wrap, prev + (d + math.pi) % (2 * math.pi) - math.pi, raw)
+            prev = self._prev_raw if self._prev_raw is not None else np.zeros_like(raw)
+            d = (raw - prev + math.pi) % (2 * math.pi) - math.pi
+            raw = np.where(self._wrap, prev + d, raw)
             self._prev_raw = raw.copy()
         return raw
 
