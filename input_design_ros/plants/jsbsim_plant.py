@@ -632,6 +632,8 @@ class JSBSimPlant:
         self._control_nodes = [_node(pm, c.prop, 'controls', c.name) for c in r.controls]
         self._scales = np.array([s.scale for s in r.states])
         self._wrap = np.array([s.wrap for s in r.states])
+        # the reported value wraps at 2 pi (or 360 deg) times the state's scale
+        self._period = np.array([(360.0 if s.prop.endswith('-deg') else 2 * math.pi) * s.scale for s in r.states])
         self._fdm = fdm
         self.trim_commands = np.array([nd.get_double_value() for nd in self._control_nodes])
         lo = np.array([c.lo for c in r.controls]) - self.trim_commands
@@ -709,7 +711,8 @@ class JSBSimPlant:
         raw = np.array([nd.get_double_value() for nd in self._state_nodes]) * self._scales
         if self._wrap.any():  # unwrap against the previous sample: continuous heading
             prev = self._prev_raw if self._prev_raw is not None else np.zeros_like(raw)
-            d = (raw - prev + math.pi) % (2 * math.pi) - math.pi
+            half = self._period / 2
+            d = (raw - prev + half) % self._period - half
             raw = np.where(self._wrap, prev + d, raw)
             self._prev_raw = raw.copy()
         return raw
