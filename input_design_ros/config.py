@@ -155,12 +155,24 @@ def plan_settings(params: dict, state_names: Sequence[str], control_names: Seque
     if unknown:
         raise ConfigError(f"starts: unknown baseline(s) {', '.join(unknown)}; use multisine, random, prbs")
     iters = params.get("ccp_max_iters")
+    x_trim = _vector(params, "x_trim", n)
+    x_min = _vector(params, "x_min", n, allow_inf=True)
+    x_max = _vector(params, "x_max", n, allow_inf=True)
+    x_rel = params.get("x_bounds", "absolute")
+    if x_rel not in ("absolute", "relative_to_trim"):
+        raise ConfigError(f"x_bounds must be 'absolute' or 'relative_to_trim', got {x_rel!r}")
+    if x_rel == "relative_to_trim":
+        if x_trim is None:
+            raise ConfigError("x_bounds: relative_to_trim needs x_trim (or a plant that trims)")
+        x_min = None if x_min is None else x_trim + x_min
+        x_max = None if x_max is None else x_trim + x_max
+    if x_min is not None and x_max is not None and np.any(x_min > x_max):
+        bad = [state_names[i] for i in np.flatnonzero(x_min > x_max)]
+        raise ConfigError(f"x_min > x_max for {', '.join(bad)}")
     return PlanSettings(
         horizon_steps=H, u_min=u_min, u_max=u_max, delta_max=delta, dt=dt,
         u_trim=_vector(params, "u_trim", m), u_bounds_relative=relative == "relative_to_trim",
-        x_min=_vector(params, "x_min", n, allow_inf=True),
-        x_max=_vector(params, "x_max", n, allow_inf=True),
-        x_trim=_vector(params, "x_trim", n),
+        x_min=x_min, x_max=x_max, x_trim=x_trim,
         beta=_number(params, "beta", 1.96, float, minimum=0.0),
         trim_return=trim_idx, trim_return_tol=tol,
         terminal_input_hold=bool(params.get("terminal_input_hold", False)),

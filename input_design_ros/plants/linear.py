@@ -47,6 +47,8 @@ class LinearPlant:
     def reset(self, seed: int | None = None) -> np.ndarray:
         self._rng = np.random.default_rng(self._seed if seed is None else seed)
         self.x = self._x0.copy()
+        self.last_x = self.x.copy()
+        self.last_u = np.zeros(self.B.shape[1])
         return self.x.copy()
 
     def step(self, u) -> np.ndarray:
@@ -57,4 +59,6 @@ class LinearPlant:
         self.last_clamped = bool(np.any(uc != u))
         noise = self.noise_std * self._rng.standard_normal(self.x.size) if self.noise_std else 0.0
         self.x = self.A @ self.x + self.B @ uc + noise
+        self.last_u = uc
+        self.last_x = self.x.copy()
         return self.x.copy()

@@ -1,0 +1,235 @@
+"""The paper's comparison experiments (Section V) on any plant a scenario config describes.
+
+A *scenario* is a ROS 2 params file (``config/f16.yaml``, ``config/c172.yaml``,
+``config/example.yaml``) holding the plant (``plant.*``), the initial flight
+(``experiment.*``) and the planner settings (the same keys the planner node reads).
+
+Single-plan mode (the paper's Fig. 4): each run flies fresh initial data with its own seed
+under a stabilising controller, identifies, lets every method plan the same next horizon from
+the same state, flies each plan open loop in the (nonlinear) simulator, and scores the flown
+data.  Epochs mode (Algorithm 1): each method replans and flies ``epochs`` times in a row.
+Runs are independent and seeded by ``seed + run``, so results do not depend on ``--jobs``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import ConfigError, load_params, plan_settings
+from .design.baselines import max_step, relative_peak_factor
+from .design.planner import METHODS, PlanSettings, plan_inputs
+from .epochs import run_epochs, start_stats, truth_rmse
+from .identification import Scaling
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+SCENARIOS = ("f16", "c172", "example")
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A scenario name (looked up in the package's config folder) or a YAML path."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml"):
+        return p
+    for base in (CONFIG_DIR, _installed_config_dir()):
+        if base is not None and (base / f"{name_or_path}.yaml").exists():
+            return base / f"{name_or_path}.yaml"
+    raise ConfigError(f"unknown scenario '{name_or_path}': use one of {', '.join(SCENARIOS)} "
+                      f"or a path to a scenario YAML")
+
+
+def _installed_config_dir() -> Path | None:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("input_design_ros")) / "config"
+    except Exception:  # not installed in an ament prefix: only the source tree's config
+        return None
+
+
+@dataclass
+class Scenario:
+    """A plant factory plus the planner settings and the initial flight, from one config."""
+
+    name: str
+    params: dict[str, Any]
+
+    @classmethod
+    def load(cls, name_or_path: str) -> "Scenario":
+        path = scenario_path(name_or_path)
+        return cls(path.stem, load_params(path, node="planner"))
+
+    def section(self, prefix: str) -> dict[str, Any]:
+        n = len(prefix) + 1
+        return {k[n:]: v for k, v in self.params.items() if k.startswith(prefix + ".")}
+
+    def make_plant(self, seed: int):
+        plant_cfg = self.section("plant")
+        kind = plant_cfg.pop("kind", "jsbsim")
+        if kind == "jsbsim":
+            from .plants.jsbsim_plant import JSBSimPlant
+
+            return JSBSimPlant(plant_cfg, seed=seed)
+        if kind == "example":
+            from .examples import example_plant
+
+            return example_plant(seed=seed, noise_std=float(plant_cfg.get("noise_std", 0.01)))
+        raise ConfigError(f"plant.kind must be 'jsbsim' or 'example', got {kind!r}")
+
+    def settings(self, plant) -> PlanSettings:
+        params = dict(self.params)
+        params.setdefault("u_min", np.asarray(plant.u_min).tolist())
+        params.setdefault("u_max", np.asarray(plant.u_max).tolist())
+        params.setdefault("dt", plant.dt)
+        params.setdefault("x_trim", np.asarray(plant.x_trim).tolist())
+        return plan_settings(params, plant.state_names, plant.control_names, dt=plant.dt)
+
+    def experiment(self, key: str, default):
+        return self.params.get(f"experiment.{key}", default)
+
+    def fly_initial(self, plant, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """Initial data (X n x (k+1) absolute, U m x k applied) under the stabiliser."""
+        from .plants.stabilizer import LQRStabilizer, fly_initial_data
+
+        seconds = float(self.experiment("initial_seconds", 60.0))
+        share = float(self.experiment("excitation", 0.5))
+        controller = None
+        if not hasattr(plant, "linearization"):  # a linear plant needs no stabiliser
+            controller = LQRStabilizer(np.zeros((len(plant.control_names), len(plant.state_names))),
+                                       np.asarray(plant.x_trim, float))
+        return fly_initial_data(plant, seconds, share, seed, controller=controller)
+
+
+def fly_open_loop(plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fly (H, m) commands from the plant's current state: X (n x H) after each step and the
+    applied U (m x H)."""
+    xs, us = [], []
+    for u in u_seq:
+        xs.append(plant.step(u))
+        us.append(np.asarray(getattr(plant, "last_u", u), float))
+    return np.array(xs).T, np.array(us).T
+
+
+def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]) -> list[dict]:
+    """One run of the single-plan comparison; a row per method."""
+    rows = []
+    plant = scenario.make_plant(seed)
+    truth = plant.truth()
+    settings = dataclasses.replace(scenario.settings(plant), seed=seed)
+    reference = None
+    for method in methods:
+        X0, U0 = scenario.fly_initial(plant, seed)
+        if reference is None:
+            reference = (X0, U0)
+        elif not (np.array_equal(X0, reference[0]) and np.array_equal(U0, reference[1])):
+            raise RuntimeError("the plant did not replay the initial flight identically")
+        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
+        stats = start_stats(X0, U0, scaling)
+        fit = stats.fit()
+        plan = plan_inputs(method, fit, stats.ZZ, scaling, X0[:, -1], U0[:, -1], settings)
+        Xp, Up = fly_open_loop(plant, plan.u)
+        Xall = np.hstack([X0[:, -1:], Xp])
+        row = {"run": run, "seed": seed, "method": method, "status": plan.status,
+               "feasible": plan.feasible, "solve_time_s": plan.solve_time_s,
+               "iterations": plan.iterations, "predicted": fit.n * plan.objective,
+               "initial_objective": fit.trace_cov,
+               "initial_rmse_truth": truth_rmse(fit, scaling, truth),
+               "max_abs_state_dev": np.max(np.abs(scaling.x(Xall) - scaling.x(np.asarray(plant.x_trim)[:, None]))),
+               "plant_clamped": bool(np.any(Up != plan.u.T))}
+        row.update(_score_plan(X0, U0, Xp, Up, scaling, truth, fit.sigma2))
+        for j, name in enumerate(plant.control_names):
+            row[f"rpf_{name}"] = float(relative_peak_factor(Up.T)[j])
+            row[f"max_step_{name}"] = float(max_step(Up.T, U0[:, -1])[j])
+        row["u"] = Up.T.tolist()
+        rows.append(row)
+    return rows
+
+
+def _score_plan(X0, U0, Xp, Up, scaling, truth, sigma2_initial):
+    """Append the flown plan to the initial data: x_{k+1} (= X0[:, -1]) pairs with u_plan_0."""
+    X = np.hstack([X0, Xp])
+    U = np.hstack([U0, Up])
+    return _score_data(X, U, scaling, truth, sigma2_initial)
+
+
+def _score_data(X, U, scaling, truth, sigma2_initial):
+    stats = start_stats(X, U, scaling)
+    fit = stats.fit()
+    return {
+        "objective": fit.trace_cov,
+        "objective_common_sigma": fit.n * sigma2_initial * float(np.trace(np.linalg.inv(stats.ZZ))),
+        "rmse": fit.rmse,
+        "rmse_truth": truth_rmse(fit, scaling, truth),
+        "sigma2": fit.sigma2,
+    }
+
+
+def run_epochs_mode(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...],
+                    epochs: int) -> list[dict]:
+    """One run of Algorithm 1 per method from the same initial data; a row per epoch."""
+    rows = []
+    plant = scenario.make_plant(seed)
+    truth = plant.truth()
+    settings = dataclasses.replace(scenario.settings(plant), seed=seed)
+    for method in methods:
+        X0, U0 = scenario.fly_initial(plant, seed)
+        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
+        result = run_epochs(plant, X0, U0, settings, method, epochs, truth=truth, scaling=scaling)
+        for rec in result.records:
+            rows.append({"run": run, "seed": seed, "method": method, **rec.to_dict()})
+    return rows
+
+
+def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, jobs: int,
+            epochs: int = 0, progress: bool = True) -> tuple[list[dict], float]:
+    """Run the experiment in ``jobs`` processes; rows sorted by (run, method order)."""
+    for m in methods:
+        if m not in METHODS:
+            raise ConfigError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
+    t0 = time.perf_counter()
+    tasks = [(scenario_name, r, seed + r, methods, epochs) for r in range(runs)]
+    rows: list[dict] = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=runs, desc=f"{scenario_name} {'epochs' if epochs else 'runs'}",
+                   unit="run", file=__import__("sys").stderr)
+    if jobs <= 1:
+        for t in tasks:
+            rows += _task(t)
+            if bar:
+                bar.update()
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn: JSBSim and the solvers hold native state that must not be forked mid-flight.
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(_task, t) for t in tasks]
+            for f in as_completed(futures):
+                rows += f.result()
+                if bar:
+                    bar.update()
+    if bar:
+        bar.close()
+    order = {m: i for i, m in enumerate(methods)}
+    rows.sort(key=lambda r: (r["run"], order[r["method"]], r.get("epoch", 0)))
+    return rows, time.perf_counter() - t0
+
+
+def _task(task) -> list[dict]:
+    import warnings
+
+    name, run, seed, methods, epochs = task
+    scenario = Scenario.load(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if epochs:
+            return run_epochs_mode(scenario, run, seed, methods, epochs)
+        return run_single(scenario, run, seed, methods)
