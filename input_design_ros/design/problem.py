@@ -47,7 +47,12 @@ class DesignSpec:
 
 @dataclass
 class LinearConstraints:
-    """``A_ub v <= b_ub`` and ``A_eq v == b_eq`` (dense rows), plus the box on v."""
+    """``A_ub v <= b_ub`` and ``A_eq v == b_eq`` (dense rows), plus the box on v.
+
+    ``lazy`` marks rows (the state bounds, one per state and step) that the solvers leave out
+    until a solution violates them: few of them ever bind, and each is a dense row over all
+    H*m inputs, so carrying all of them made every solve several times slower.
+    """
 
     A_ub: np.ndarray
     b_ub: np.ndarray
@@ -56,6 +61,14 @@ class LinearConstraints:
     lb: np.ndarray
     ub: np.ndarray
     labels: list[str] = field(default_factory=list)
+    lazy: np.ndarray | None = None
+
+    def violated(self, v: np.ndarray, rows: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """Indices among ``rows`` whose inequality v breaks by more than tol (scaled)."""
+        if rows.size == 0:
+            return rows
+        slack = self.b_ub[rows] - self.A_ub[rows] @ v
+        return rows[slack < -tol * (1.0 + np.abs(self.b_ub[rows]))]
 
     def violation(self, v: np.ndarray) -> float:
         """Largest violation of any constraint at v (0 if feasible)."""
@@ -151,13 +164,14 @@ class DesignProblem:
         u_min = np.tile(np.asarray(s.u_min, float), H)
         u_max = np.tile(np.asarray(s.u_max, float), H)
         delta = np.tile(np.asarray(s.delta_max, float), H)
-        rows, rhs, labels = [], [], []
+        rows, rhs, labels, lazy = [], [], [], []
         # Slew limits, the first step measured from the last applied input.
         D = np.eye(nv) - np.eye(nv, k=-m)
         prev = np.concatenate([self.u_prev, np.zeros(nv - m)])
         rows += [D, -D]
         rhs += [delta + prev, delta - prev]
         labels += ["slew"] * (2 * nv)
+        lazy += [False] * (2 * nv)
         # State bounds tightened by beta * sigma, only where finite and where some input in
         # the box could reach them (the rest can never bind; dropping them keeps solves small).
         if s.x_min is not None or s.x_max is not None:
@@ -182,10 +196,12 @@ class DesignProblem:
                         rows.append(g[i][None])
                         rhs.append(np.array([hi[i] - c[i]]))
                         labels.append(f"x{i}<=max at step {t}")
+                        lazy.append(True)
                     if np.isfinite(lo[i]) and centre[i] - reach[i] < lo[i]:
                         rows.append(-g[i][None])
                         rhs.append(np.array([c[i] - lo[i]]))
                         labels.append(f"x{i}>=min at step {t}")
+                        lazy.append(True)
         if s.trim_return:
             target = np.zeros(n) if s.x_target is None else np.asarray(s.x_target, float)
             tol = np.broadcast_to(np.asarray(
@@ -195,6 +211,7 @@ class DesignProblem:
                 rows += [g[i][None], -g[i][None]]
                 rhs += [np.array([target[i] + tl - c[i]]), np.array([c[i] - target[i] + tl])]
                 labels += [f"trim return x{i}"] * 2
+                lazy += [False] * 2
         A_eq = np.zeros((0, nv))
         if s.terminal_input_hold:
             A_eq = np.zeros((m, nv))
@@ -203,6 +220,7 @@ class DesignProblem:
         return LinearConstraints(
             A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), A_eq=A_eq,
             b_eq=np.zeros(A_eq.shape[0]), lb=u_min, ub=u_max, labels=labels,
+            lazy=np.array(lazy, dtype=bool),
         )
 
     # -- evaluation ---------------------------------------------------------------------------

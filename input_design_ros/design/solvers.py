@@ -15,19 +15,30 @@ import scipy.sparse as sp
 from .problem import DesignProblem, LinearConstraints
 
 
+MAX_CUT_ROUNDS = 20
+
+
 class LinearProgram:
-    """``min c^T v`` over the design constraints, warm-started across cost changes."""
+    """``min c^T v`` over the design constraints, warm-started across cost changes.
+
+    Lazy rows join the model when a solution violates them and stay for later solves; adding
+    rows keeps HiGHS' basis, so the dual simplex resumes where it stopped.
+    """
 
     def __init__(self, cons: LinearConstraints):
+        self.cons = cons
         self.nv = cons.lb.size
+        lazy = np.zeros(cons.b_ub.size, bool) if cons.lazy is None else cons.lazy
+        self.pending = np.flatnonzero(lazy)
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
         # One core of two may be busy with a node's other work: keep HiGHS single-threaded.
         h.setOptionValue("threads", 1)
         inf = highspy.kHighsInf
-        A = np.vstack([cons.A_ub, cons.A_eq])
-        lower = np.concatenate([np.full(cons.b_ub.size, -inf), cons.b_eq])
-        upper = np.concatenate([cons.b_ub, cons.b_eq])
+        core = np.flatnonzero(~lazy)
+        A = np.vstack([cons.A_ub[core], cons.A_eq])
+        lower = np.concatenate([np.full(core.size, -inf), cons.b_eq])
+        upper = np.concatenate([cons.b_ub[core], cons.b_eq])
         lp = highspy.HighsLp()
         lp.num_col_ = self.nv
         lp.num_row_ = A.shape[0]
@@ -48,13 +59,26 @@ class LinearProgram:
     def solve(self, cost: np.ndarray) -> tuple[str, np.ndarray | None]:
         """Return ``(status, v)``; status is ``"optimal"``, ``"infeasible"`` or HiGHS' word."""
         self._h.changeColsCost(self.nv, self._idx, np.asarray(cost, float))
-        self._h.run()
-        status = self._h.getModelStatus()
-        if status == highspy.HighsModelStatus.kOptimal:
-            return "optimal", np.asarray(self._h.getSolution().col_value, float)
-        if status == highspy.HighsModelStatus.kInfeasible:
-            return "infeasible", None
-        return self._h.modelStatusToString(status), None
+        for _ in range(MAX_CUT_ROUNDS):
+            self._h.run()
+            status = self._h.getModelStatus()
+            if status == highspy.HighsModelStatus.kInfeasible:
+                return "infeasible", None
+            if status != highspy.HighsModelStatus.kOptimal:
+                return self._h.modelStatusToString(status), None
+            v = np.asarray(self._h.getSolution().col_value, float)
+            cut = self.cons.violated(v, self.pending)
+            if cut.size == 0:
+                return "optimal", v
+            self._add_rows(cut)
+        return "cut rounds exhausted", None
+
+    def _add_rows(self, rows: np.ndarray) -> None:
+        csr = sp.csr_matrix(self.cons.A_ub[rows])
+        self._h.addRows(rows.size, np.full(rows.size, -highspy.kHighsInf), self.cons.b_ub[rows],
+                        csr.nnz, csr.indptr[:-1].astype(np.int32), csr.indices.astype(np.int32),
+                        csr.data)
+        self.pending = np.setdiff1d(self.pending, rows)
 
 
 class SchurSDP:
@@ -67,20 +91,16 @@ class SchurSDP:
     def __init__(self, problem: DesignProblem, cons: LinearConstraints, tol: float = 1e-6):
         d, nv = problem.d, problem.nv
         self.d, self.nv = d, nv
+        self.cons = cons
+        lazy = np.zeros(cons.b_ub.size, bool) if cons.lazy is None else cons.lazy
+        self.active = ~lazy
         iu, ju = np.triu_indices(d)
         self.ny = iu.size
         ymap = -np.ones((d, d), dtype=int)
         ymap[iu, ju] = np.arange(self.ny)
         ymap[ju, iu] = np.arange(self.ny)
         nx = nv + self.ny
-        eye_v = sp.eye(nv, format="csr")
-        lin = sp.vstack([
-            sp.csr_matrix(cons.A_eq), sp.csr_matrix(cons.A_ub), eye_v, -eye_v,
-        ])
-        self.A_lin = sp.hstack([lin, sp.csr_matrix((lin.shape[0], self.ny))]).tocsc()
-        self.b_lin = np.concatenate([cons.b_eq, cons.b_ub, cons.ub, -cons.lb])
         self.n_eq = cons.b_eq.size
-        self.n_ineq = self.b_lin.size - self.n_eq
         # Column-major upper triangle of the 2d x 2d matrix.
         D2 = 2 * d
         cols = np.concatenate([np.full(j + 1, j) for j in range(D2)])
@@ -111,11 +131,31 @@ class SchurSDP:
         s.direct_solve_method = "faer"
         s.iterative_refinement_enable = False
         self.settings = s
-        self.cones = [clarabel.ZeroConeT(self.n_eq), clarabel.NonnegativeConeT(self.n_ineq),
-                      clarabel.PSDTriangleConeT(D2)]
+
+    def _linear_rows(self):
+        cons, nv = self.cons, self.nv
+        rows = np.flatnonzero(self.active)
+        eye_v = sp.eye(nv, format="csr")
+        lin = sp.vstack([sp.csr_matrix(cons.A_eq), sp.csr_matrix(cons.A_ub[rows]), eye_v, -eye_v])
+        A = sp.hstack([lin, sp.csr_matrix((lin.shape[0], self.ny))]).tocsc()
+        b = np.concatenate([cons.b_eq, cons.b_ub[rows], cons.ub, -cons.lb])
+        return A, b
 
     def solve(self, C: np.ndarray, L: np.ndarray) -> tuple[str, np.ndarray | None]:
-        """Solve with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv); return (status, v)."""
+        """Solve with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv); return (status, v).
+
+        Lazy rows the solution violates are added and the SDP re-solved until none is."""
+        for _ in range(MAX_CUT_ROUNDS):
+            status, v = self._solve_once(C, L)
+            if v is None:
+                return status, None
+            cut = self.cons.violated(v, np.flatnonzero(~self.active), tol=1e-7)
+            if cut.size == 0:
+                return status, v
+            self.active[cut] = True
+        return "cut rounds exhausted", None
+
+    def _solve_once(self, C, L):
         a, b = self.w_ab
         scale_w = self.scale[self.k_w]
         nrow = self.scale.size
@@ -127,9 +167,12 @@ class SchurSDP:
                            shape=(nrow, self.nv + self.ny))
         b_psd = self.b_const.copy()
         b_psd[self.k_w] = scale_w * C[a, b]
-        A = sp.vstack([self.A_lin, Ay + Aw]).tocsc()
-        bvec = np.concatenate([self.b_lin, b_psd])
-        solver = clarabel.DefaultSolver(self.P, self.q, A, bvec, self.cones, self.settings)
+        A_lin, b_lin = self._linear_rows()
+        A = sp.vstack([A_lin, Ay + Aw]).tocsc()
+        bvec = np.concatenate([b_lin, b_psd])
+        cones = [clarabel.ZeroConeT(self.n_eq), clarabel.NonnegativeConeT(b_lin.size - self.n_eq),
+                 clarabel.PSDTriangleConeT(self.psd_dim)]
+        solver = clarabel.DefaultSolver(self.P, self.q, A, bvec, cones, self.settings)
         sol = solver.solve()
         status = str(sol.status)
         if status.endswith("Solved"):  # Solved or AlmostSolved
