@@ -7,12 +7,33 @@ HiGHS re-solves from the previous basis; the SDP rebuilds only the rows of its m
 
 from __future__ import annotations
 
+import os
+import sys
+
 import clarabel
 import highspy
 import numpy as np
 import scipy.sparse as sp
 
 from .problem import DesignProblem, LinearConstraints
+
+
+def _swallow_highs_banner() -> None:
+    """HiGHS prints a banner on stdout when the first instance in a process is built, before
+    any option can silence it; it would corrupt ``--json`` output.  Build that first instance
+    here, at import, with the stdout descriptor pointed at /dev/null."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+_swallow_highs_banner()
 
 
 MAX_CUT_ROUNDS = 20

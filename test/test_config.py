@@ -1,0 +1,81 @@
+"""The ROS 2 parameters file as the one config schema."""
+
+import numpy as np
+import pytest
+
+from input_design_ros.config import ConfigError, load_params, plan_settings
+from input_design_ros.experiments import CONFIG_DIR
+
+NAMES = ["x1", "x2", "v1", "v2"]
+CONTROLS = ["f1", "f2"]
+
+
+def write(tmp_path, text):
+    p = tmp_path / "p.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_wildcard_and_node_sections_merge_like_ros(tmp_path):
+    p = write(tmp_path, """
+/**:
+  ros__parameters:
+    horizon_steps: 10
+    beta: 1.0
+    plant:
+      kind: example
+planner:
+  ros__parameters:
+    beta: 2.5
+/other_node:
+  ros__parameters:
+    beta: 9.0
+""")
+    params = load_params(p, node="planner")
+    assert params["horizon_steps"] == 10
+    assert params["beta"] == 2.5  # the node's own section wins over '/**'
+    assert params["plant.kind"] == "example"  # nested keys flatten as ROS does
+    assert load_params(p, node="identifier")["beta"] == 1.0
+    assert load_params(p, node="other_node")["beta"] == 9.0
+
+
+def test_namespaced_wildcards(tmp_path):
+    p = write(tmp_path, """
+/**/planner:
+  ros__parameters: {horizon_steps: 7}
+""")
+    assert load_params(p, node="planner", namespace="/uav1")["horizon_steps"] == 7
+    with pytest.raises(ConfigError, match="no section for node 'identifier'"):
+        load_params(p, node="identifier")
+
+
+def test_shipped_example_config_validates():
+    params = load_params(CONFIG_DIR / "example_planner.yaml")
+    s = plan_settings(params, NAMES, CONTROLS)
+    assert s.horizon_steps == 30 and s.trim_return == (0, 1)
+    assert np.isinf(s.x_max[0]) and s.x_max[2] == 2.0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]", "delta_max"),
+    ("horizon_steps: 10\n    u_min: [-1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "u_min has 1 values"),
+    ("horizon_steps: 10\n    u_min: [1, 1]\n    u_max: [-1, 1]\n    delta_max: [1, 1]", "u_min > u_max for f1"),
+    ("horizon_steps: 1\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps must be >= 2"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 0]", "delta_max must be positive"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    trim_return: [pitch]", "unknown state 'pitch'"),
+    ("u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps is required"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    sdp_init: magic", "sdp_init"),
+])
+def test_bad_values_name_the_field(tmp_path, text, message):
+    p = write(tmp_path, f"/**:\n  ros__parameters:\n    dt: 0.1\n    {text}\n")
+    with pytest.raises(ConfigError, match=message):
+        plan_settings(load_params(p), NAMES, CONTROLS)
+
+
+def test_unreadable_files(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_params(tmp_path / "missing.yaml")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_params(write(tmp_path, "a: [b"))
+    with pytest.raises(ConfigError, match="ros__parameters"):
+        load_params(write(tmp_path, "/**:\n  horizon_steps: 3\n"))
