@@ -557,7 +557,9 @@ class JSBSimPlant:
 
         if cfg.compute_truth:
             t0 = time.perf_counter()
-            fdm = self._build_trimmed(jsbsim_seed=0)
+            # Calm air: the truth is the linearisation of the trimmed aircraft, and
+            # FGLinearization on a turbulent instance did not return within 5 minutes.
+            fdm = self._build_trimmed(jsbsim_seed=0, turbulence=False)
             self.linearization = _linearize(fdm, r.dt_int)
             del fdm  # FGLinearization re-initialised it; fly a fresh, untouched instance
             self.timings['linearization'] = self.linearization.seconds
@@ -570,7 +572,7 @@ class JSBSimPlant:
         return (f"{self.aircraft} at altitude {r.altitude_ft * FT:.1f} m ({r.altitude_ft:.0f} ft), "
                 f"true airspeed {r.airspeed_fps * FT:.2f} m/s ({r.airspeed_fps:.1f} ft/s)")
 
-    def _build_trimmed(self, jsbsim_seed: int):
+    def _build_trimmed(self, jsbsim_seed: int, turbulence: bool = True):
         r = self._r
         _quiet_jsbsim()
         fdm = _jsbsim.FGFDMExec(None)
@@ -607,7 +609,7 @@ class JSBSimPlant:
             fdm['propulsion/fuel_freeze'] = 1
         fdm['simulation/randomseed'] = int(jsbsim_seed)
         ttype, wind_fps, severity = r.turbulence
-        if ttype:
+        if ttype and turbulence:
             fdm['atmosphere/turb-type'] = ttype
             fdm['atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps'] = wind_fps
             fdm['atmosphere/turbulence/milspec/severity'] = severity
