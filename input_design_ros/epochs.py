@@ -63,17 +63,14 @@ def start_stats(X0: np.ndarray, U0: np.ndarray, scaling: Scaling) -> SufficientS
     return SufficientStats.from_data(scaling.x(X0), scaling.u(U0))
 
 
-def fly(plant: Plant, x: np.ndarray, u_seq: np.ndarray, stats: SufficientStats, scaling: Scaling):
-    """Apply u_seq (H, m) from measured state x; add every sample to stats; return the flown
-    states (n, H+1) starting at x and the inputs the plant accepted (m, H)."""
-    xs = [np.asarray(x, float)]
-    us = []
+def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Apply u_seq (H, m) from the plant's current state; return the states after each step
+    (n, H) and the inputs the plant actually applied (m, H) after its own clamping."""
+    xs, us = [], []
     for u in u_seq:
-        u_applied = np.clip(u, plant.u_min, plant.u_max)
-        x_next = plant.step(u_applied)
-        stats.add(scaling.x(xs[-1]), scaling.u(u_applied), scaling.x(x_next))
-        xs.append(np.asarray(x_next, float))
-        us.append(u_applied)
+        u_cmd = np.clip(u, plant.u_min, plant.u_max)
+        xs.append(np.asarray(plant.step(u_cmd), float))
+        us.append(np.asarray(getattr(plant, "last_u", u_cmd), float))
     return np.array(xs).T, np.array(us).T
 
 
@@ -100,8 +97,9 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
         t0 = time.perf_counter()
         plan = plan_inputs(method, fit, stats.ZZ, scaling, x, u_prev, settings, warm_start=warm)
         solve = time.perf_counter() - t0
-        Xf, Uf = fly(plant, x, plan.u, stats, scaling)
-        Xs.append(Xf[:, 1:])
+        Xf, Uf = fly(plant, plan.u)
+        stats.add_block(scaling.x(np.hstack([x[:, None], Xf[:, :-1]])), scaling.u(Uf), scaling.x(Xf))
+        Xs.append(Xf)
         Us.append(Uf)
         x, u_prev, warm = Xf[:, -1], Uf[:, -1], plan.u
         fit = stats.fit()

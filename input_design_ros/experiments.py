@@ -24,7 +24,7 @@ import numpy as np
 from .config import ConfigError, load_params, plan_settings
 from .design.baselines import max_step, relative_peak_factor
 from .design.planner import METHODS, PlanSettings, plan_inputs
-from .epochs import run_epochs, start_stats, truth_rmse
+from .epochs import fly, run_epochs, start_stats, truth_rmse
 from .identification import Scaling
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
@@ -105,16 +105,6 @@ class Scenario:
         return fly_initial_data(plant, seconds, share, seed, controller=controller)
 
 
-def fly_open_loop(plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Fly (H, m) commands from the plant's current state: X (n x H) after each step and the
-    applied U (m x H)."""
-    xs, us = [], []
-    for u in u_seq:
-        xs.append(plant.step(u))
-        us.append(np.asarray(getattr(plant, "last_u", u), float))
-    return np.array(xs).T, np.array(us).T
-
-
 def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]) -> list[dict]:
     """One run of the single-plan comparison; a row per method."""
     rows = []
@@ -132,7 +122,7 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
         stats = start_stats(X0, U0, scaling)
         fit = stats.fit()
         plan = plan_inputs(method, fit, stats.ZZ, scaling, X0[:, -1], U0[:, -1], settings)
-        Xp, Up = fly_open_loop(plant, plan.u)
+        Xp, Up = fly(plant, plan.u)
         Xall = np.hstack([X0[:, -1:], Xp])
         row = {"run": run, "seed": seed, "method": method, "status": plan.status,
                "feasible": plan.feasible, "solve_time_s": plan.solve_time_s,
@@ -141,7 +131,7 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
                "initial_rmse_truth": truth_rmse(fit, scaling, truth),
                "max_abs_state_dev": np.max(np.abs(scaling.x(Xall) - scaling.x(np.asarray(plant.x_trim)[:, None]))),
                "plant_clamped": bool(np.any(Up != plan.u.T))}
-        row.update(_score_plan(X0, U0, Xp, Up, scaling, truth, fit.sigma2))
+        row.update(_score(np.hstack([X0, Xp]), np.hstack([U0, Up]), scaling, truth, fit.sigma2))
         for j, name in enumerate(plant.control_names):
             row[f"rpf_{name}"] = float(relative_peak_factor(Up.T)[j])
             row[f"max_step_{name}"] = float(max_step(Up.T, U0[:, -1])[j])
@@ -150,14 +140,8 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
     return rows
 
 
-def _score_plan(X0, U0, Xp, Up, scaling, truth, sigma2_initial):
-    """Append the flown plan to the initial data: x_{k+1} (= X0[:, -1]) pairs with u_plan_0."""
-    X = np.hstack([X0, Xp])
-    U = np.hstack([U0, Up])
-    return _score_data(X, U, scaling, truth, sigma2_initial)
-
-
-def _score_data(X, U, scaling, truth, sigma2_initial):
+def _score(X, U, scaling, truth, sigma2_initial) -> dict:
+    """Identify from all flown data (initial + plan; x_{k+1} pairs with the plan's u_0)."""
     stats = start_stats(X, U, scaling)
     fit = stats.fit()
     return {
