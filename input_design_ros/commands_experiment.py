@@ -30,6 +30,11 @@ def add_commands(sub) -> None:
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=cmd_experiment)
 
+    p = sub.add_parser("report", help="re-summarise a finished experiment folder")
+    p.add_argument("dir", help="the experiment's --out folder (holds runs.json, summary.json)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_report)
+
     p = sub.add_parser("demo", help="the main job: Cessna 172 epochs, planners against multisine")
     p.add_argument("--runs", type=int, default=2)
     p.add_argument("--epochs", type=int, default=6)
@@ -48,32 +53,53 @@ def cmd_experiment(args) -> int:
     out = Path(args.out or f"results/{scenario.name}{'-epochs' if args.epochs else ''}")
     out.mkdir(parents=True, exist_ok=True)
     rows, wall = execute(args.scenario, runs, methods, args.seed, max(1, args.jobs), args.epochs)
-    plant_info = _plant_info(scenario, args.seed)
-    summary = {"aircraft": scenario.name, "runs": runs, "mode": "epochs" if args.epochs else "single",
-               "wall_time_s": wall, "jobs": args.jobs, "seed": args.seed, "out": str(out), **plant_info}
+    meta = {"aircraft": scenario.name, "runs": runs, "mode": "epochs" if args.epochs else "single",
+            "methods_run": list(methods), "reference": args.reference,
+            "wall_time_s": wall, "jobs": args.jobs, "seed": args.seed, "out": str(out),
+            **_plant_info(scenario, args.seed)}
     report.write_rows(rows, out / "runs.csv")
     report.write_json(rows, out / "runs.json")
-    if args.epochs:
-        s = report.summarise_epochs(rows, methods, args.reference if args.reference in methods else None)
-        summary.update(s)
+    return _write_report(rows, meta, out, args.json, not args.no_figures)
+
+
+def cmd_report(args) -> int:
+    """Re-summarise a finished experiment folder (e.g. after changing the report)."""
+    out = Path(args.dir)
+    try:
+        rows = json.loads((out / "runs.json").read_text())
+        meta = json.loads((out / "summary.json").read_text())
+    except OSError as exc:
+        raise ValueError(f"{out} is not an experiment folder ({exc.strerror}: {exc.filename})") from exc
+    keep = ("aircraft", "runs", "mode", "methods_run", "reference", "wall_time_s", "jobs", "seed",
+            "out", "states", "controls", "dt")
+    return _write_report(rows, {k: meta[k] for k in keep if k in meta}, out, args.json, True)
+
+
+def _write_report(rows, meta, out: Path, as_json: bool, figures: bool) -> int:
+    methods = tuple(meta["methods_run"])
+    summary = dict(meta)
+    if meta["mode"] == "epochs":
+        ref = meta.get("reference")
+        s = report.summarise_epochs(rows, methods, ref if ref in methods else None)
         table = report.table_epochs(s)
-        if not args.no_figures:
+        if figures:
             report.figures_epochs(s, out)
     else:
         s = report.summarise_single(rows, methods)
-        summary.update(s)
-        table = report.table_single(s, plant_info["controls"])
-        if not args.no_figures:
-            report.figures_single(rows, methods, plant_info["controls"], plant_info["dt"], out)
+        table = report.table_single(s, meta["controls"])
+        if figures:
+            report.figures_single(rows, methods, meta["controls"], meta["dt"], out)
+    summary.update(s)
     (out / "summary.md").write_text(
-        f"# {scenario.name}: {runs} runs, {summary['mode']} mode, seed {args.seed}, "
-        f"{wall:.0f} s wall on {args.jobs} jobs\n\n{table}\n")
+        f"# {meta['aircraft']}: {meta['runs']} runs, {meta['mode']} mode, seed {meta['seed']}, "
+        f"{meta['wall_time_s']:.0f} s wall on {meta['jobs']} jobs\n\n{table}\n")
     report.write_json(summary, out / "summary.json")
-    if args.json:
+    if as_json:
         print(json.dumps(summary, default=float))
     else:
         print(table)
-        print(f"\n{runs} runs in {wall:.1f} s; rows, summary and figures in {out}/", file=sys.stderr)
+        print(f"\n{meta['runs']} runs in {meta['wall_time_s']:.1f} s; rows, summary and figures "
+              f"in {out}/", file=sys.stderr)
     return 0
 
 

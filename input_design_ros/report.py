@@ -19,7 +19,7 @@ def _q(values, q):
 
 def summarise_single(rows: list[dict], methods: tuple[str, ...]) -> dict:
     """Median/IQR per method and a paired Wilcoxon test of each planner against each baseline."""
-    out: dict = {"methods": {}, "tests": {}}
+    out: dict = {"methods": {}, "tests": {}, "tests_information": {}}
     by = {m: [r for r in rows if r["method"] == m] for m in methods}
     for m, rs in by.items():
         if not rs:
@@ -48,6 +48,7 @@ def summarise_single(rows: list[dict], methods: tuple[str, ...]) -> dict:
     for p in (m for m in methods if m in PLANNERS):
         for b in (m for m in methods if m in BASELINES):
             out["tests"][f"{p}_vs_{b}"] = paired_test(by[p], by[b], "objective")
+            out["tests_information"][f"{p}_vs_{b}"] = paired_test(by[p], by[b], "objective_common_sigma")
     return out
 
 
@@ -127,25 +128,36 @@ def write_json(obj, path: Path) -> None:
 
 def table_single(summary: dict, controls: list[str]) -> str:
     """Markdown table of the single-plan summary."""
-    head = ("| method | tr Cov median [IQR] | truth RMSE median | solve time median (s) | "
+    head = ("| method | tr Cov median [IQR] | tr Cov, initial σ² | truth RMSE median "
+            "| solve time median (s) | state bounds kept | "
             + " | ".join(f"RPF {c}" for c in controls) + " | "
             + " | ".join(f"max step {c}" for c in controls) + " |")
-    lines = [head, "|" + "---|" * (4 + 2 * len(controls))]
+    lines = [head, "|" + "---|" * (6 + 2 * len(controls))]
     for m, e in summary["methods"].items():
         lines.append(
             f"| {m} | {e['objective_median']:.4g} [{e['objective_q25']:.4g}, {e['objective_q75']:.4g}] "
-            f"| {e['rmse_truth_median']:.4g} | {e['solve_time_median_s']:.3g} | "
+            f"| {e['objective_common_sigma_median']:.4g} "
+            f"| {e['rmse_truth_median']:.4g} | {e['solve_time_median_s']:.3g} "
+            f"| {e['feasible_fraction'] * 100:.0f} % | "
             + " | ".join(f"{e.get('rpf_' + c, float('nan')):.3f}" for c in controls) + " | "
             + " | ".join(f"{e.get('max_step_' + c, float('nan')):.3g}" for c in controls) + " |"
         )
     if summary.get("tests"):
-        lines += ["", "| planner vs baseline | median objective ratio | wins | Wilcoxon p (less) |",
-                  "|---|---|---|---|"]
+        lines += ["", "| planner vs baseline | tr Cov ratio (median) | wins | Wilcoxon p (less) "
+                  "| initial-σ² ratio | wins | p |", "|---|---|---|---|---|---|---|"]
+        info = summary.get("tests_information", {})
         for k, t in summary["tests"].items():
-            if t.get("pairs"):
-                lines.append(f"| {k.replace('_vs_', ' vs ')} | {t['median_ratio']:.3f} | "
-                             f"{t['win_fraction'] * t['pairs']:.0f}/{t['pairs']} | "
-                             f"{t.get('p_value_less', float('nan')):.2g} |")
+            if not t.get("pairs"):
+                continue
+            i = info.get(k, {"pairs": 0})
+            cells = [f"{t['median_ratio']:.3f}", f"{t['win_fraction'] * t['pairs']:.0f}/{t['pairs']}",
+                     f"{t.get('p_value_less', float('nan')):.2g}"]
+            if i.get("pairs"):
+                cells += [f"{i['median_ratio']:.3f}", f"{i['win_fraction'] * i['pairs']:.0f}/{i['pairs']}",
+                          f"{i.get('p_value_less', float('nan')):.2g}"]
+            else:
+                cells += ["", "", ""]
+            lines.append(f"| {k.replace('_vs_', ' vs ')} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -170,17 +182,18 @@ def figures_single(rows: list[dict], methods: tuple[str, ...], controls: list[st
 
     paths = []
     first = {r["method"]: np.array(r["u"]) for r in rows if r["run"] == rows[0]["run"]}
-    fig, axes = plt.subplots(len(controls), 1, figsize=(9, 2.0 * len(controls)), sharex=True, squeeze=False)
-    for m in methods:
-        if m not in first:
-            continue
+    shown = [m for m in methods if m in first]
+    fig, axes = plt.subplots(len(shown), len(controls), figsize=(2.6 * len(controls), 1.4 * len(shown) + 0.8),
+                             sharex=True, sharey="col", squeeze=False)
+    for i, m in enumerate(shown):
         t = np.arange(first[m].shape[0]) * dt
-        for j, ax in enumerate(axes[:, 0]):
-            ax.step(t, first[m][:, j], where="post", label=m, lw=1.2)
-            ax.set_ylabel(controls[j])
-    axes[0, 0].legend(ncol=len(methods), fontsize=8, loc="upper right")
-    axes[-1, 0].set_xlabel("time in plan (s)")
-    fig.suptitle("Planned inputs, run 0 (deviation from trim)")
+        for j, c in enumerate(controls):
+            axes[i, j].step(t, first[m][:, j], where="post", lw=1.0, color=f"C{i}")
+            axes[0, j].set_title(c, fontsize=9)
+        axes[i, 0].set_ylabel(m, fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time in plan (s)", fontsize=8)
+    fig.suptitle("Planned inputs flown in run 0 (deviation from trim, command units)", fontsize=10)
     fig.tight_layout()
     paths.append(out / "inputs.png")
     fig.savefig(paths[-1], dpi=110)
