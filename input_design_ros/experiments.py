@@ -25,7 +25,7 @@ from .config import ConfigError, load_params, plan_settings
 from .design.baselines import max_step, relative_peak_factor
 from .design.planner import METHODS, PlanSettings, plan_inputs
 from .epochs import fly, run_epochs, start_stats, truth_rmse
-from .identification import Scaling
+from .identification import DataError, Scaling
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 SCENARIOS = ("f16", "c172", "example")
@@ -214,6 +214,12 @@ def _task(task) -> list[dict]:
     scenario = Scenario.load(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        if epochs:
-            return run_epochs_mode(scenario, run, seed, methods, epochs)
-        return run_single(scenario, run, seed, methods)
+        try:
+            if epochs:
+                return run_epochs_mode(scenario, run, seed, methods, epochs)
+            return run_single(scenario, run, seed, methods)
+        except DataError as exc:
+            # One degenerate run (e.g. an input that never moved) must not sink a 100-run
+            # experiment: it is kept as a failed row per method and counted in the summary.
+            return [{"run": run, "seed": seed, "method": m, "status": f"error: {exc}",
+                     "epoch": 0} for m in methods]

@@ -17,9 +17,20 @@ def _q(values, q):
     return float(np.percentile(v, q)) if v.size else float("nan")
 
 
+def failed(rows: list[dict]) -> list[dict]:
+    """Rows of runs that could not be identified (kept, counted, left out of statistics)."""
+    return [r for r in rows if str(r.get("status", "")).startswith("error")]
+
+
+def _ok(rows: list[dict]) -> list[dict]:
+    return [r for r in rows if not str(r.get("status", "")).startswith("error")]
+
+
 def summarise_single(rows: list[dict], methods: tuple[str, ...]) -> dict:
     """Median/IQR per method and a paired Wilcoxon test of each planner against each baseline."""
-    out: dict = {"methods": {}, "tests": {}, "tests_information": {}}
+    out: dict = {"methods": {}, "tests": {}, "tests_information": {},
+                 "failed_runs": sorted({r["run"] for r in failed(rows)})}
+    rows = _ok(rows)
     by = {m: [r for r in rows if r["method"] == m] for m in methods}
     for m, rs in by.items():
         if not rs:
@@ -70,8 +81,11 @@ def paired_test(a_rows: list[dict], b_rows: list[dict], key: str) -> dict:
 
 def summarise_epochs(rows: list[dict], methods: tuple[str, ...], reference: str | None) -> dict:
     """Median curves over runs per method, and the flight time each needs to reach the
-    reference method's final truth RMSE (the question a flight-test engineer asks)."""
-    out: dict = {"methods": {}, "time_to_reference_rmse": {}}
+    reference method's final RMSE (the question a flight-test engineer asks): for the paper's
+    RMSE ``sqrt(tr Cov / (n (n + m)))`` and for the RMSE against the truth."""
+    out: dict = {"methods": {}, "time_to_reference_rmse": {}, "time_to_reference_rmse_truth": {},
+                 "failed_runs": sorted({r["run"] for r in failed(rows)})}
+    rows = _ok(rows)
     curves = {}
     for m in methods:
         rs = [r for r in rows if r["method"] == m]
@@ -92,14 +106,15 @@ def summarise_epochs(rows: list[dict], methods: tuple[str, ...], reference: str 
             "curve": cur,
         }
     if reference in curves:
-        target = curves[reference]["rmse_truth"][-1]
         t_ref = curves[reference]["flight_time_s"][-1]
-        for m, cur in curves.items():
-            t = _time_to(cur["flight_time_s"], cur["rmse_truth"], target)
-            out["time_to_reference_rmse"][m] = {
-                "target_rmse_truth": target, "flight_time_s": t,
-                "fraction_of_reference": t / t_ref if np.isfinite(t) else float("nan"),
-            }
+        for key in ("rmse", "rmse_truth"):
+            target = curves[reference][key][-1]
+            for m, cur in curves.items():
+                t = _time_to(cur["flight_time_s"], cur[key], target)
+                out["time_to_reference_" + key][m] = {
+                    "target": target, "flight_time_s": t,
+                    "fraction_of_reference": t / t_ref if np.isfinite(t) else float("nan"),
+                }
     return out
 
 
@@ -115,7 +130,7 @@ def _time_to(times, values, target) -> float:
 
 
 def write_rows(rows: list[dict], path: Path) -> None:
-    keys = [k for k in rows[0] if k != "u"] if rows else []
+    keys = list(dict.fromkeys(k for r in rows for k in r if k != "u"))
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -162,14 +177,20 @@ def table_single(summary: dict, controls: list[str]) -> str:
 
 
 def table_epochs(summary: dict) -> str:
-    lines = ["| method | final tr Cov (median) | final truth RMSE (median) | replan time median (s) "
-             "| flight time to reference RMSE (s) | fraction of reference |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| method | final tr Cov | final RMSE (paper) | final truth RMSE | replan time (s) "
+             "| flight to reference RMSE (s) | fraction | flight to reference truth RMSE (s) | fraction |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for m, e in summary["methods"].items():
-        t = summary["time_to_reference_rmse"].get(m, {})
-        lines.append(f"| {m} | {e['final_trace_cov_median']:.4g} | {e['final_rmse_truth_median']:.4g} | "
-                     f"{e['solve_time_median_s']:.3g} | {t.get('flight_time_s', float('nan')):.1f} | "
-                     f"{t.get('fraction_of_reference', float('nan')):.2f} |")
+        cells = []
+        for key in ("rmse", "rmse_truth"):
+            t = summary["time_to_reference_" + key].get(m, {})
+            cells += [f"{t.get('flight_time_s', float('nan')):.1f}", f"{t.get('fraction_of_reference', float('nan')):.2f}"]
+        lines.append(f"| {m} | {e['final_trace_cov_median']:.4g} | {e['curve']['rmse'][-1]:.4g} "
+                     f"| {e['final_rmse_truth_median']:.4g} | {e['solve_time_median_s']:.3g} | "
+                     + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("All medians over runs; normalised units; 'fraction' = flight time needed / the "
+                 "reference's total flight time (nan: never reached).")
     return "\n".join(lines)
 
 
@@ -181,6 +202,9 @@ def figures_single(rows: list[dict], methods: tuple[str, ...], controls: list[st
     import matplotlib.pyplot as plt
 
     paths = []
+    rows = _ok(rows)
+    if not rows:
+        return paths
     first = {r["method"]: np.array(r["u"]) for r in rows if r["run"] == rows[0]["run"]}
     shown = [m for m in methods if m in first]
     fig, axes = plt.subplots(len(shown), len(controls), figsize=(2.6 * len(controls), 1.4 * len(shown) + 0.8),

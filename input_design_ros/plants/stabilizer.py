@@ -108,6 +108,10 @@ def held_random_excitation(
             if k > 0 and rng.random() < p_switch:
                 level = rng.uniform(-1, 1)
             out[j, k] = level * amplitude[j]
+        if steps > 1 and amplitude[j] > 0 and np.ptp(out[j]) == 0:
+            # A level held over the whole flight (seen: seed 43, 60 steps) makes the input
+            # constant and the data rank-deficient for least squares: switch it half-way.
+            out[j, steps // 2:] = -out[j, 0] if out[j, 0] != 0 else amplitude[j]
     return out
 
 
