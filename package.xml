@@ -31,6 +31,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
   <!-- Python libraries that exist only on PyPI. rosdep installs these with pip when the key
        names a pip package. `python3-cvxpy-pip` is a key in rosdistro's rosdep/python.yaml

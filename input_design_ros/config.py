@@ -147,7 +147,7 @@ def plan_settings(params: dict, state_names: Sequence[str], control_names: Seque
     tol = _vector({"t": tol}, "t", len(trim_idx)) if trim_idx else 0.0
     if trim_idx and np.any(tol < 0):
         raise ConfigError("trim_return_tol must be >= 0")
-    sdp_init = params.get("sdp_init", "best")
+    sdp_init = params.get("sdp_init", "fw")
     if sdp_init not in ("best", "sinusoid", "fw"):
         raise ConfigError(f"sdp_init must be 'best', 'sinusoid' or 'fw', got {sdp_init!r}")
     starts = tuple(params.get("starts", ("prbs", "random")) or ())

@@ -176,7 +176,7 @@ def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, 
         if m not in METHODS:
             raise ConfigError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
     t0 = time.perf_counter()
-    tasks = [(scenario_name, r, seed + r, methods, epochs) for r in range(runs)]
+    tasks = [(scenario_name, r, seed + r, methods, epochs, jobs) for r in range(runs)]
     rows: list[dict] = []
     bar = None
     if progress:
@@ -210,7 +210,13 @@ def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, 
 def _task(task) -> list[dict]:
     import warnings
 
-    name, run, seed, methods, epochs = task
+    name, run, seed, methods, epochs, jobs = task
+    if jobs > 1:
+        # `jobs` processes share the cores: BLAS pools of their own (numpy's and scipy's each
+        # bundle one) would oversubscribe them, and the matrices here are small.
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
     scenario = Scenario.load(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

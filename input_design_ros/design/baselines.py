@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import optimize
 
 __all__ = [
     "MultisineResult",
@@ -755,7 +755,9 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
             raise ValueError(f"nbits must be <= 32, got {nbits}")
     rng = np.random.default_rng(seed)
 
-    base = signal.max_len_seq(nbits)[0].astype(float)
+    from scipy.signal import max_len_seq  # scipy.signal costs ~0.3 s to import: only here
+
+    base = max_len_seq(nbits)[0].astype(float)
     N = base.size
     r = int(rng.integers(N))
     n_bits = -(-H // clock_steps)

@@ -50,7 +50,7 @@ class PlanSettings:
     terminal_input_hold: bool = False
     ccp_max_iters: int | None = None
     ccp_tol: float = 1e-3
-    sdp_init: str = "best"  # best of the starts | sinusoid (the reference) | fw (FW, then SDP)
+    sdp_init: str = "fw"  # fw (Frank-Wolfe, then SDP) | best (of the starts) | sinusoid (reference)
     starts: tuple[str, ...] = ("prbs", "random")
     f_min: float | None = None
     f_max: float | None = None
