@@ -36,7 +36,7 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("demo", help="the main job: Cessna 172 epochs, planners against multisine")
-    p.add_argument("--runs", type=int, default=2)
+    p.add_argument("--runs", type=int, default=6)
     p.add_argument("--epochs", type=int, default=6)
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default="results/demo")
