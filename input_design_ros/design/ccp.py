@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from .baselines import ramp_feasible
 from .problem import DesignProblem, InfeasibleDesign, trace_gamma
 from .solvers import LinearProgram, SchurSDP
 
@@ -92,8 +93,6 @@ def sinusoid_start(problem: DesignProblem, rng: np.random.Generator) -> np.ndarr
     f_cap = np.asarray(s.delta_max) / (2 * np.pi * np.maximum(amp, 1e-12))
     freq = rng.uniform(0.2, 1.0, m) * np.minimum(f_cap, 0.5)
     u = mid + amp * np.sin(2 * np.pi * freq * t + rng.uniform(0, 2 * np.pi, m))
-    from .baselines import ramp_feasible  # the one rate limiter every method shares
-
     return ramp_feasible(u, problem.u_prev, s.u_min, s.u_max, s.delta_max).reshape(-1)
 
 

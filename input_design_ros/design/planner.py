@@ -8,6 +8,7 @@ and the returned plan are in the data's own units.  ``objective`` is the predict
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -213,8 +214,8 @@ def _auto(problem, init, iters, tol, seed) -> PlanResult:
 
 def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, t0) -> Plan:
     """Safe plan when the problem cannot even be built (e.g. bounds narrower than the margin)."""
-    relaxed = PlanSettings(**{**settings.__dict__, "x_min": None, "x_max": None,
-                              "trim_return": (), "trim_return_tol": 0.0})
+    relaxed = dataclasses.replace(settings, x_min=None, x_max=None, trim_return=(),
+                                  trim_return_tol=0.0)
     problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
     res = fallback(problem, method, "infeasible", message, t0)
     return _finalise(res, problem, scaling, settings, u_prev, t0)
