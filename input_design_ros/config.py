@@ -132,7 +132,9 @@ def plan_settings(params: dict, state_names: Sequence[str], control_names: Seque
     f_min = params.get("f_min_hz")
     f_min = None if f_min is None else _number(params, "f_min_hz", None, float, minimum=0.0)
     if "delta_max" in params:
-        delta = _vector(params, "delta_max", m, positive=True)
+        delta = _vector(params, "delta_max", m)
+        if np.any(delta < 0):
+            raise ConfigError(f"delta_max must be >= 0 (0 holds that input), got {params['delta_max']!r}")
     elif f_max is not None:
         # The reference's rule: the mean step of a full-amplitude sine at f_max.
         delta = np.atleast_1d(delta_max_from_frequency(0.5 * (u_max - u_min), f_max, dt))

@@ -255,7 +255,7 @@ def fit_least_squares(
     n, m = X.shape[0], U.shape[0]
     xn = _names(state_names, "x", n)
     un = _names(control_names, "u", m)
-    check_finite("X", np.hstack([X, Xn[:, -1:]]), xn)
+    check_finite("X", np.hstack([X, Xn]), xn)
     check_finite("U", U, un)
     Z = np.vstack([X, U])
     k = Z.shape[1]

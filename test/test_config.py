@@ -61,7 +61,7 @@ def test_shipped_example_config_validates():
     ("horizon_steps: 10\n    u_min: [-1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "u_min has 1 values"),
     ("horizon_steps: 10\n    u_min: [1, 1]\n    u_max: [-1, 1]\n    delta_max: [1, 1]", "u_min > u_max for f1"),
     ("horizon_steps: 1\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps must be >= 2"),
-    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 0]", "delta_max must be positive"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, -1]", "delta_max must be >= 0"),
     ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    trim_return: [pitch]", "unknown state 'pitch'"),
     ("u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps is required"),
     ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    sdp_init: magic", "sdp_init"),

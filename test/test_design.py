@@ -217,3 +217,53 @@ def test_ccp_rejects_nothing_silently():
                          scaling.u(U[:, -1]), spec)
     with pytest.raises(ValueError, match="unknown method"):
         plan_ccp(prob, "nope")
+
+
+# Degenerate inputs found in review: each once raised out of plan_inputs.
+
+def test_singular_information_never_raises():
+    fit, stats, scaling, X, U, settings, _ = random_case(12, state_bounds=False)
+    s = dataclasses.replace(settings, horizon_steps=2)  # 2 new columns cannot fill d > 2
+    for method in ("lp", "auto", "fw", "sdp"):
+        plan = plan_inputs(method, fit, np.zeros_like(stats.ZZ), scaling, X[:, -1], U[:, -1], s)
+        check_limits(plan, s, U[:, -1])
+
+
+def test_inverted_input_box_holds_the_last_input():
+    fit, stats, scaling, X, U, settings, _ = random_case(13, state_bounds=False)
+    bad = dataclasses.replace(settings, u_min=settings.u_max + 1.0)
+    plan = plan_inputs("sdp", fit, stats.ZZ, scaling, X[:, -1], U[:, -1], bad)
+    assert plan.status == "infeasible" and not plan.feasible
+    np.testing.assert_allclose(plan.u, np.tile(U[:, -1], (bad.horizon_steps, 1)))
+
+
+def test_pinned_control_is_held():
+    from input_design_ros.config import plan_settings
+
+    fit, stats, scaling, X, U, settings, _ = random_case(14, state_bounds=False)
+    m = fit.m
+    lo, hi = -np.ones(m), np.ones(m)
+    lo[0] = hi[0] = 0.0
+    s = plan_settings({"dt": 0.1, "horizon_steps": 10, "u_min": lo.tolist(), "u_max": hi.tolist(),
+                       "f_max_hz": 2.0}, [f"x{i}" for i in range(fit.n)], [f"u{j}" for j in range(m)])
+    assert s.delta_max[0] == 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for method in ("sdp", "lp", "auto", "prbs", "multisine", "random"):
+            plan = plan_inputs(method, fit, stats.ZZ, scaling, X[:, -1], np.zeros(m), s)
+            np.testing.assert_array_equal(plan.u[:, 0], 0.0)
+
+
+def test_tiny_slew_limit_does_not_blow_up_prbs():
+    from input_design_ros.design.baselines import prbs
+
+    u = prbs(50, 2, 0.1, np.full(2, 1e-12), np.zeros(2), -np.ones(2), np.ones(2), 0)
+    assert u.shape == (50, 2) and np.all(np.abs(u) <= 50e-12 * (1 + 1e-9))
+
+
+def test_wrong_warm_start_is_ignored_and_said():
+    fit, stats, scaling, X, U, settings, _ = random_case(15, state_bounds=False)
+    plan = plan_inputs("lp", fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings,
+                       warm_start=np.zeros((3, 1)))
+    assert plan.status in ("optimal", "max_iters")
+    assert "warm start" in plan.message

@@ -207,3 +207,12 @@ def test_online_rejects_bad_samples_without_corrupting_state(system):
 def test_scaling_identity_roundtrip():
     s = Scaling.identity(2, 1)
     np.testing.assert_array_equal(s.x(np.ones((2, 3))), np.ones((2, 3)))
+
+
+def test_nan_anywhere_in_explicit_next_states_is_named(system):
+    A, B = system
+    X, U = simulate(A, B, 50, 0.01, np.random.default_rng(8))
+    Xn = X[:, 1:].copy()
+    Xn[1, 20] = np.nan
+    with pytest.raises(DataError, match="NaN"):
+        fit_least_squares(X[:, :-1], U, Xn)

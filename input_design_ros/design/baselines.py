@@ -766,5 +766,6 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
         seq = base if j % 2 == 0 else base[::-1]
         seq = np.roll(seq, -((r + j * N // m) % N))
         bits = np.resize(seq, n_bits)
-        raw[:, j] = np.repeat(center[j] + a[j] * (2.0 * bits - 1.0), clock_steps)[:H]
+        # Index rather than np.repeat: a tiny slew limit makes clock_steps astronomically long.
+        raw[:, j] = (center[j] + a[j] * (2.0 * bits - 1.0))[np.arange(H) // clock_steps]
     return _ramp(raw, up, lo, hi, d, "prbs")

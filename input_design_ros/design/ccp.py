@@ -174,6 +174,9 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0) -> PlanResult:
             status = "optimal"
             break
         trw_prev = trw
+    if best_v is None:  # every iterate left W singular: keep the feasible start
+        return _finish(problem, "lp", status, v, it, t0, history,
+                       "no LP iterate gave a non-singular information matrix")
     return _finish(problem, "lp", status, best_v, it, t0, history)
 
 

@@ -152,6 +152,11 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     t0 = time.perf_counter()
+    notes = []
+    if warm_start is not None and np.shape(warm_start) != (settings.horizon_steps, fit.m):
+        notes.append(f"warm start of shape {np.shape(warm_start)} ignored "
+                     f"(expected {(settings.horizon_steps, fit.m)})")
+        warm_start = None
     try:
         problem = build_problem(fit, W_past, scaling, x0, u_prev, settings)
     except InfeasibleDesign as exc:
@@ -186,6 +191,8 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
         res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed)
     else:
         res = plan_ccp(problem, method, init, iters, tol, seed)
+    if notes:
+        res.message = "; ".join([res.message, *notes] if res.message else notes)
     return _finalise(res, problem, scaling, settings, u_prev, t0)
 
 
@@ -200,6 +207,8 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
         method=res.method, status=res.status, u=u, x=scaling.x_data(problem.states(v).T).T,
         objective=problem.objective(v), solve_time_s=time.perf_counter() - t0,
         iterations=res.iterations, history=list(res.history), message=res.message,
+        # The fallback holds the input inside its limits but may well break state bounds.
+        feasible=problem.constraints.violation(v) <= 1e-6,
     )
 
 
@@ -213,9 +222,16 @@ def _auto(problem, init, iters, tol, seed) -> PlanResult:
 
 
 def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, t0) -> Plan:
-    """Safe plan when the problem cannot even be built (e.g. bounds narrower than the margin)."""
-    relaxed = dataclasses.replace(settings, x_min=None, x_max=None, trim_return=(),
-                                  trim_return_tol=0.0)
+    """Safe plan when the problem cannot even be built (bounds narrower than the margin, or
+    an input box with u_min > u_max, where the only safe command is the last one)."""
+    lo, hi = settings.input_box()
+    bad = lo > hi
+    u_prev = np.asarray(u_prev, float)
+    relaxed = dataclasses.replace(
+        settings, x_min=None, x_max=None, trim_return=(), trim_return_tol=0.0,
+        u_min=np.where(bad, u_prev, lo), u_max=np.where(bad, u_prev, hi), u_bounds_relative=False)
     problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
     res = fallback(problem, method, "infeasible", message, t0)
-    return _finalise(res, problem, scaling, settings, u_prev, t0)
+    plan = _finalise(res, problem, scaling, relaxed, u_prev, t0)
+    plan.feasible = False
+    return plan

@@ -94,7 +94,8 @@ class DesignProblem:
         self.d = self.n + self.m
         self.H = int(spec.horizon)
         self.sigma2 = float(sigma2)
-        self.W_past = np.asarray(W_past, float)
+        # A copy: the caller's statistics may keep growing (a node adds samples while it plans).
+        self.W_past = np.array(W_past, dtype=float)
         self.x0 = np.asarray(x0, float).reshape(-1)
         self.u_prev = np.asarray(u_prev, float).reshape(-1)
         self.spec = spec
@@ -134,8 +135,8 @@ class DesignProblem:
                 raise ValueError(f"{name} contains NaN/inf")
         if np.any(np.asarray(s.u_min) > np.asarray(s.u_max)):
             raise InfeasibleDesign(f"u_min > u_max: {s.u_min} > {s.u_max}")
-        if np.any(np.asarray(s.delta_max) <= 0):
-            raise ValueError(f"delta_max must be positive, got {s.delta_max}")
+        if np.any(np.asarray(s.delta_max) < 0):
+            raise ValueError(f"delta_max must be >= 0 (0 holds the input), got {s.delta_max}")
 
     def _prediction(self) -> tuple[np.ndarray, np.ndarray]:
         """Phi (H+1, n, n) = A^t and G (H+1, n, H*m) with x_t = Phi_t x0 + G_t v."""
