@@ -137,6 +137,9 @@ class SchurSDP:
         k_i = np.flatnonzero((rows < d) & (cols >= d) & (rows == cols - d))
         self.b_const = np.zeros(rows.size)
         self.b_const[k_i] = np.sqrt(2.0)  # the identity block
+        self.Ay = sp.csc_matrix((-self.scale[self.k_y], (self.k_y, self.y_col)),
+                                shape=(rows.size, nx))
+        self._lin_cache = None
         self.q = np.zeros(nx)
         self.q[nv + ymap[np.arange(d), np.arange(d)]] = 1.0
         self.P = sp.csc_matrix((nx, nx))
@@ -154,12 +157,17 @@ class SchurSDP:
         self.settings = s
 
     def _linear_rows(self):
+        """Equality, active inequality and box rows; rebuilt only when a cut joins."""
+        key = int(self.active.sum())
+        if self._lin_cache is not None and self._lin_cache[0] == key:
+            return self._lin_cache[1]
         cons, nv = self.cons, self.nv
         rows = np.flatnonzero(self.active)
         eye_v = sp.eye(nv, format="csr")
         lin = sp.vstack([sp.csr_matrix(cons.A_eq), sp.csr_matrix(cons.A_ub[rows]), eye_v, -eye_v])
         A = sp.hstack([lin, sp.csr_matrix((lin.shape[0], self.ny))]).tocsc()
         b = np.concatenate([cons.b_eq, cons.b_ub[rows], cons.ub, -cons.lb])
+        self._lin_cache = (key, (A, b))
         return A, b
 
     def solve(self, C: np.ndarray, L: np.ndarray) -> tuple[str, np.ndarray | None]:
@@ -179,17 +187,15 @@ class SchurSDP:
     def _solve_once(self, C, L):
         a, b = self.w_ab
         scale_w = self.scale[self.k_w]
-        nrow = self.scale.size
-        # s = b - A x: Y entries enter with -scale, W_hat entries with -scale * L.
-        Ay = sp.csc_matrix((-self.scale[self.k_y], (self.k_y, self.y_col)), shape=(nrow, self.nv + self.ny))
+        # s = b - A x: W_hat entries enter with -scale * L (a dense block over the inputs),
+        # the Y entries with -scale (fixed, built once).
         Lw = -(scale_w[:, None] * L[a, b, :])
-        Aw = sp.csc_matrix(np.hstack([Lw, np.zeros((Lw.shape[0], self.ny))]))
-        Aw = sp.csc_matrix((Aw.tocoo().data, (self.k_w[Aw.tocoo().row], Aw.tocoo().col)),
-                           shape=(nrow, self.nv + self.ny))
+        Aw = sp.csc_matrix((Lw.ravel(), (np.repeat(self.k_w, self.nv), np.tile(np.arange(self.nv), self.k_w.size))),
+                           shape=self.Ay.shape)
         b_psd = self.b_const.copy()
         b_psd[self.k_w] = scale_w * C[a, b]
         A_lin, b_lin = self._linear_rows()
-        A = sp.vstack([A_lin, Ay + Aw]).tocsc()
+        A = sp.vstack([A_lin, self.Ay + Aw]).tocsc()
         bvec = np.concatenate([b_lin, b_psd])
         cones = [clarabel.ZeroConeT(self.n_eq), clarabel.NonnegativeConeT(b_lin.size - self.n_eq),
                  clarabel.PSDTriangleConeT(self.psd_dim)]
