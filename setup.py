@@ -14,22 +14,22 @@ from glob import glob
 
 from setuptools import find_packages, setup
 
-PACKAGE = 'input_design_ros'
+PACKAGE = "input_design_ros"
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 # Executables: `ros2 run input_design_ros <name>` / `.venv/bin/<name>`.
 # Add a node with one line here; test/test_install_layout.py covers it automatically.
 EXECUTABLES = {
-    'input-design': 'input_design_ros.cli:main',
+    "input-design": "input_design_ros.cli:main",
 }
 
 
 def _version():
     """The version in package.xml, so there is one place to bump it."""
-    with open(os.path.join(HERE, 'package.xml'), encoding='utf-8') as f:
-        match = re.search(r'<version>\s*([^<\s]+)\s*</version>', f.read())
+    with open(os.path.join(HERE, "package.xml"), encoding="utf-8") as f:
+        match = re.search(r"<version>\s*([^<\s]+)\s*</version>", f.read())
     if match is None:
-        raise RuntimeError('package.xml has no <version> element')
+        raise RuntimeError("package.xml has no <version> element")
     return match.group(1)
 
 
@@ -43,29 +43,29 @@ def _relative_glob(pattern):
 
 
 data_files = [
-    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
-    ('share/' + PACKAGE, ['package.xml']),
+    ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+    ("share/" + PACKAGE, ["package.xml"]),
 ]
-config_files = _relative_glob('config/*.yaml')
+config_files = _relative_glob("config/*.yaml")
 if config_files:  # config/ may be empty; an empty entry would only make an empty directory
-    data_files.append(('share/' + PACKAGE + '/config', config_files))
+    data_files.append(("share/" + PACKAGE + "/config", config_files))
 
 setup(
     name=PACKAGE,
     version=_version(),
-    packages=find_packages(exclude=['test', 'test.*']),
+    packages=find_packages(exclude=["test", "test.*"]),
     data_files=data_files,
     # ament convention: runtime dependencies come from package.xml (rosdep) or
     # requirements.lock (pip), not from here, so `setup.py install` never fetches anything.
-    install_requires=['setuptools'],
+    install_requires=["setuptools"],
     zip_safe=True,
-    maintainer='input_design_ros maintainers',
-    maintainer_email='maintainers@users.noreply.inputdesignros.example',
-    description='Informative control-input design for system identification, with ROS 2 nodes.',
-    license='Apache-2.0',
-    python_requires='>=3.10',
-    extras_require={'test': ['pytest']},
+    maintainer="input_design_ros maintainers",
+    maintainer_email="maintainers@users.noreply.inputdesignros.example",
+    description="Informative control-input design for system identification, with ROS 2 nodes.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    extras_require={"test": ["pytest"]},
     entry_points={
-        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+        "console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()],
     },
 )

@@ -53,7 +53,11 @@ _t = time.perf_counter()
 from input_design_ros.design import baselines  # noqa: E402
 from input_design_ros.design.ccp import feasible_start, plan_ccp, sinusoid_start  # noqa: E402
 from input_design_ros.design.planner import (  # noqa: E402
-    BASELINES, PlanSettings, baseline_inputs, build_problem, plan_inputs,
+    BASELINES,
+    PlanSettings,
+    baseline_inputs,
+    build_problem,
+    plan_inputs,
 )
 from input_design_ros.design.solvers import LinearProgram  # noqa: E402
 from input_design_ros.identification import Scaling, SufficientStats  # noqa: E402

@@ -16,7 +16,6 @@ import time
 import warnings
 
 import numpy as np
-
 from _util import emit, log, machine, protect_stdout
 
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -55,8 +55,10 @@ def _load_npz(path: Path) -> Dataset:
             raise DataError(f"{path.name} lacks array(s) {', '.join(missing)} (has {', '.join(data.files)})")
         X = np.atleast_2d(np.asarray(data["X"], float))
         U = np.atleast_2d(np.asarray(data["U"], float))
-        sn = [str(s) for s in data["state_names"]] if "state_names" in data.files else [f"x{i}" for i in range(X.shape[0])]
-        cn = [str(s) for s in data["control_names"]] if "control_names" in data.files else [f"u{j}" for j in range(U.shape[0])]
+        sn = ([str(s) for s in data["state_names"]] if "state_names" in data.files
+              else [f"x{i}" for i in range(X.shape[0])])
+        cn = ([str(s) for s in data["control_names"]] if "control_names" in data.files
+              else [f"u{j}" for j in range(U.shape[0])])
         dt = float(data["dt"]) if "dt" in data.files else None
     if len(sn) != X.shape[0] or len(cn) != U.shape[0]:
         raise DataError(f"{path.name}: {len(sn)} state names for {X.shape[0]} rows of X, "

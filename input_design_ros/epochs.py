@@ -8,8 +8,8 @@ flown sample online, and refits after each epoch.  The same functions serve the 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

@@ -60,7 +60,7 @@ class Scenario:
     params: dict[str, Any]
 
     @classmethod
-    def load(cls, name_or_path: str) -> "Scenario":
+    def load(cls, name_or_path: str) -> Scenario:
         path = scenario_path(name_or_path)
         return cls(path.stem, load_params(path, node="planner"))
 

@@ -18,8 +18,8 @@ count, updated per sample in O(d^2) and giving the batch fit.  The design layer 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -362,7 +362,7 @@ class SufficientStats:
         self.XnXn += (Xn * w) @ Xn.T
         self.Zsum += Z @ w
 
-    def merge(self, other: "SufficientStats") -> "SufficientStats":
+    def merge(self, other: SufficientStats) -> SufficientStats:
         """Statistics of both data sets (order does not matter without forgetting)."""
         if (other.n, other.m) != (self.n, self.m):
             raise DataError(f"cannot merge n,m={other.n},{other.m} into {self.n},{self.m}")
@@ -374,7 +374,7 @@ class SufficientStats:
         out.count += other.count
         return out
 
-    def copy(self) -> "SufficientStats":
+    def copy(self) -> SufficientStats:
         return SufficientStats(
             self.n, self.m, self.forgetting, self.state_names, self.control_names,
             self.ZZ.copy(), self.XnZ.copy(), self.XnXn.copy(), self.Zsum.copy(), self.count,
@@ -394,7 +394,7 @@ class SufficientStats:
 
     @classmethod
     def from_data(cls, X, U, Xnext=None, forgetting: float = 1.0, state_names=None,
-                  control_names=None) -> "SufficientStats":
+                  control_names=None) -> SufficientStats:
         X, U, Xn = split_snapshots(X, U, Xnext)
         stats = cls(X.shape[0], U.shape[0], forgetting,
                     tuple(state_names) if state_names is not None else None,
@@ -419,13 +419,13 @@ class Scaling:
     u_scale: np.ndarray
 
     @classmethod
-    def identity(cls, n: int, m: int) -> "Scaling":
+    def identity(cls, n: int, m: int) -> Scaling:
         return cls(np.zeros(n), np.ones(n), np.zeros(m), np.ones(m))
 
     @classmethod
     def from_data(cls, X: np.ndarray, U: np.ndarray, center: str = "none",
                   x_offset: np.ndarray | None = None,
-                  u_offset: np.ndarray | None = None) -> "Scaling":
+                  u_offset: np.ndarray | None = None) -> Scaling:
         """Scaling from X (n x samples) and U (m x samples).
 
         center: ``"none"`` (offset zero, or the ``x_offset``/``u_offset`` given, e.g. trim) or

@@ -184,7 +184,8 @@ def table_epochs(summary: dict) -> str:
         cells = []
         for key in ("rmse", "rmse_truth"):
             t = summary["time_to_reference_" + key].get(m, {})
-            cells += [f"{t.get('flight_time_s', float('nan')):.1f}", f"{t.get('fraction_of_reference', float('nan')):.2f}"]
+            cells += [f"{t.get('flight_time_s', float('nan')):.1f}",
+                      f"{t.get('fraction_of_reference', float('nan')):.2f}"]
         lines.append(f"| {m} | {e['final_trace_cov_median']:.4g} | {e['curve']['rmse'][-1]:.4g} "
                      f"| {e['final_rmse_truth_median']:.4g} | {e['solve_time_median_s']:.3g} | "
                      + " | ".join(cells) + " |")

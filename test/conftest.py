@@ -18,13 +18,13 @@ def ros_env(monkeypatch, tmp_path):
     Set before rclpy.init(): the domain and discovery range are read there.
     """
     env = {
-        'ROS_DOMAIN_ID': str(random.SystemRandom().randint(1, 101)),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-        'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
-        'ROS_LOG_DIR': str(tmp_path / 'ros_log'),
+        "ROS_DOMAIN_ID": str(random.SystemRandom().randint(1, 101)),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "ROS_LOG_DIR": str(tmp_path / "ros_log"),
     }
-    monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
-    monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)  # deprecated in Jazzy; would warn
+    monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)  # deprecated in Jazzy; would warn
     for key, value in env.items():
         monkeypatch.setenv(key, value)
     return env

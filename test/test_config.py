@@ -62,9 +62,11 @@ def test_shipped_example_config_validates():
     ("horizon_steps: 10\n    u_min: [1, 1]\n    u_max: [-1, 1]\n    delta_max: [1, 1]", "u_min > u_max for f1"),
     ("horizon_steps: 1\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps must be >= 2"),
     ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, -1]", "delta_max must be >= 0"),
-    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    trim_return: [pitch]", "unknown state 'pitch'"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    trim_return: [pitch]",
+     "unknown state 'pitch'"),
     ("u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]", "horizon_steps is required"),
-    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    sdp_init: magic", "sdp_init"),
+    ("horizon_steps: 10\n    u_min: [-1, -1]\n    u_max: [1, 1]\n    delta_max: [1, 1]\n    sdp_init: magic",
+     "sdp_init"),
 ])
 def test_bad_values_name_the_field(tmp_path, text, message):
     p = write(tmp_path, f"/**:\n  ros__parameters:\n    dt: 0.1\n    {text}\n")

@@ -24,9 +24,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-RMW = 'rmw_fastrtps_cpp'
-JOINT_NAMES = ['elevator', 'aileron', 'rudder']
-FRAME_ID = 'base_link'
+RMW = "rmw_fastrtps_cpp"
+JOINT_NAMES = ["elevator", "aileron", "rudder"]
+FRAME_ID = "base_link"
 DISCOVERY_TIMEOUT_S = 30.0  # first message must arrive within this; Fast DDS needs ~1 s here
 STARTUP_TIMEOUT_S = 30.0    # the publisher process must print READY within this
 WANTED = 5                  # messages to collect per subscription
@@ -35,7 +35,7 @@ WANTED = 5                  # messages to collect per subscription
 # effort = [], header.frame_id = FRAME_ID and a stamp from its clock. It prints READY once
 # its publisher exists, publishes at 50 Hz, and stops by itself after a deadline, so it never
 # outlives the test even if the test process dies.
-PUBLISHER_SCRIPT = textwrap.dedent('''
+PUBLISHER_SCRIPT = textwrap.dedent("""
     import sys
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -67,35 +67,35 @@ PUBLISHER_SCRIPT = textwrap.dedent('''
             rclpy.spin_once(node, timeout_sec=0.1)
     finally:
         rclpy.try_shutdown()
-''')
+""")
 
 
 @pytest.fixture
 def topic():
-    return '/test_ros_dds/joint_state_' + uuid.uuid4().hex[:12]
+    return "/test_ros_dds/joint_state_" + uuid.uuid4().hex[:12]
 
 
 @pytest.fixture
 def publisher(ros_env, topic, tmp_path):
     """Start the publisher process; yield it; always kill it."""
-    stderr_path = tmp_path / 'publisher.stderr'
-    with open(stderr_path, 'wb') as stderr:
+    stderr_path = tmp_path / "publisher.stderr"
+    with open(stderr_path, "wb") as stderr:
         proc = subprocess.Popen(
-            [sys.executable, '-c', PUBLISHER_SCRIPT,
-             topic, ','.join(JOINT_NAMES), FRAME_ID, str(DISCOVERY_TIMEOUT_S + 30)],
+            [sys.executable, "-c", PUBLISHER_SCRIPT,
+             topic, ",".join(JOINT_NAMES), FRAME_ID, str(DISCOVERY_TIMEOUT_S + 30)],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=stderr,
-            env={**os.environ, **ros_env, 'PYTHONUNBUFFERED': '1'},
+            env={**os.environ, **ros_env, "PYTHONUNBUFFERED": "1"},
         )
     try:
         ready, _, _ = select.select([proc.stdout], [], [], STARTUP_TIMEOUT_S)
-        line = proc.stdout.readline().decode(errors='replace').strip() if ready else ''
-        if line != 'READY':
+        line = proc.stdout.readline().decode(errors="replace").strip() if ready else ""
+        if line != "READY":
             proc.kill()
             proc.wait(timeout=10)
             pytest.fail(
-                f'publisher process did not print READY within {STARTUP_TIMEOUT_S:.0f} s '
-                f'(exit code {proc.returncode}, first line {line!r}); its stderr:\n'
-                + stderr_path.read_text(errors='replace'))
+                f"publisher process did not print READY within {STARTUP_TIMEOUT_S:.0f} s "
+                f"(exit code {proc.returncode}, first line {line!r}); its stderr:\n"
+                + stderr_path.read_text(errors="replace"))
         proc.stderr_path = stderr_path
         yield proc
     finally:
@@ -119,9 +119,9 @@ def _spin_until(executor, done, publisher, timeout_s, what):
     deadline = time.monotonic() + timeout_s
     while not done():
         if publisher.poll() is not None:
-            pytest.fail(f'publisher process exited early with code {publisher.returncode} '
-                        f'while waiting for {what}:\n'
-                        + publisher.stderr_path.read_text(errors='replace'))
+            pytest.fail(f"publisher process exited early with code {publisher.returncode} "
+                        f"while waiting for {what}:\n"
+                        + publisher.stderr_path.read_text(errors="replace"))
         if time.monotonic() > deadline:
             pytest.fail(f'timed out after {timeout_s:.0f} s waiting for {what} '
                         f'(ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID")}, rmw {RMW})')
@@ -139,7 +139,7 @@ def _check_joint_state(msg: JointState) -> int:
     assert list(msg.position) == [k * (i + 1) for i in range(len(JOINT_NAMES))]
     assert list(msg.velocity) == [0.5 * k]
     assert list(msg.effort) == []
-    assert msg.header.stamp.sec > 0, 'publisher stamps with its clock'
+    assert msg.header.stamp.sec > 0, "publisher stamps with its clock"
     return int(k)
 
 
@@ -149,7 +149,7 @@ def ros_node(ros_env):
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = rclpy.create_node('test_ros_dds_listener', context=context)
+        node = rclpy.create_node("test_ros_dds_listener", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         try:
@@ -171,13 +171,13 @@ def test_joint_state_across_processes(ros_node, publisher, topic):
     node.create_subscription(JointState, topic, received.append, _qos())
 
     _spin_until(executor, lambda: len(received) >= WANTED, publisher, DISCOVERY_TIMEOUT_S,
-                f'{WANTED} JointState messages on {topic}')
+                f"{WANTED} JointState messages on {topic}")
 
     counters = [_check_joint_state(m) for m in received]
     assert counters == sorted(counters) and len(set(counters)) == len(counters), \
-        f'reliable, ordered delivery from one publisher expected; got counters {counters}'
+        f"reliable, ordered delivery from one publisher expected; got counters {counters}"
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in received]
-    assert stamps == sorted(stamps), 'stamps must not go backwards'
+    assert stamps == sorted(stamps), "stamps must not go backwards"
 
 
 def test_raw_subscription_gets_exact_cdr_bytes(ros_node, publisher, topic):
@@ -186,12 +186,12 @@ def test_raw_subscription_gets_exact_cdr_bytes(ros_node, publisher, topic):
     node.create_subscription(JointState, topic, raw.append, _qos(), raw=True)
 
     _spin_until(executor, lambda: len(raw) >= WANTED, publisher, DISCOVERY_TIMEOUT_S,
-                f'{WANTED} raw JointState messages on {topic}')
+                f"{WANTED} raw JointState messages on {topic}")
 
     for data in raw:
         assert isinstance(data, bytes), type(data)
         # CDR encapsulation header: representation id 0x0001 (CDR, little endian), options 0.
-        assert data[:4] == b'\x00\x01\x00\x00', data[:4].hex()
+        assert data[:4] == b"\x00\x01\x00\x00", data[:4].hex()
         msg = deserialize_message(data, JointState)
         _check_joint_state(msg)
         # Round trip through rclpy's serializer gives the same message back. Not the same

@@ -221,8 +221,8 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw") -> PlanResul
         cross = Zn @ Dn.T
         quad = Dn @ Dn.T
 
-        def along(gamma):
-            return value(W + gamma * (cross + cross.T) + gamma * gamma * quad)
+        def along(gamma):  # called only in this iteration
+            return value(W + gamma * (cross + cross.T) + gamma * gamma * quad)  # noqa: B023
 
         res = minimize_scalar(along, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-4})
         gamma = float(res.x) if res.fun < along(1.0) else 1.0

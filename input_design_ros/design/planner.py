@@ -94,7 +94,7 @@ class Plan:
 def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0: np.ndarray,
                   u_prev: np.ndarray, settings: PlanSettings) -> DesignProblem:
     """The design problem in normalised coordinates from data-unit settings."""
-    n, m = fit.n, fit.m
+    n = fit.n
     lo, hi = settings.input_box()
     sx, su = scaling.x_scale, scaling.u_scale
     x_min = None if settings.x_min is None else scaling.x(np.asarray(settings.x_min, float))

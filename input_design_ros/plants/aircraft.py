@@ -109,34 +109,34 @@ class ControlSpec:
 STATE_CATALOGUE: dict[str, StateSpec] = {
     s.name: s
     for s in (
-        StateSpec('vt', 'velocities/vt-fps', FT, typical_deviation=5.0),
-        StateSpec('alpha', 'aero/alpha-rad', 1.0, typical_deviation=2 * DEG),
-        StateSpec('beta', 'aero/beta-rad', 1.0, typical_deviation=2 * DEG),
-        StateSpec('phi', 'attitude/phi-rad', 1.0, typical_deviation=3 * DEG),
-        StateSpec('theta', 'attitude/theta-rad', 1.0, typical_deviation=2 * DEG),
-        StateSpec('psi', 'attitude/psi-rad', 1.0, wrap=True, typical_deviation=10 * DEG),
-        StateSpec('p', 'velocities/p-rad_sec', 1.0, typical_deviation=5 * DEG),
-        StateSpec('q', 'velocities/q-rad_sec', 1.0, typical_deviation=5 * DEG),
-        StateSpec('r', 'velocities/r-rad_sec', 1.0, typical_deviation=5 * DEG),
-        StateSpec('h', 'position/h-sl-ft', FT, typical_deviation=10.0),
-        StateSpec('u', 'velocities/u-fps', FT, typical_deviation=5.0),
-        StateSpec('v', 'velocities/v-fps', FT, typical_deviation=2.0),
-        StateSpec('w', 'velocities/w-fps', FT, typical_deviation=2.0),
+        StateSpec("vt", "velocities/vt-fps", FT, typical_deviation=5.0),
+        StateSpec("alpha", "aero/alpha-rad", 1.0, typical_deviation=2 * DEG),
+        StateSpec("beta", "aero/beta-rad", 1.0, typical_deviation=2 * DEG),
+        StateSpec("phi", "attitude/phi-rad", 1.0, typical_deviation=3 * DEG),
+        StateSpec("theta", "attitude/theta-rad", 1.0, typical_deviation=2 * DEG),
+        StateSpec("psi", "attitude/psi-rad", 1.0, wrap=True, typical_deviation=10 * DEG),
+        StateSpec("p", "velocities/p-rad_sec", 1.0, typical_deviation=5 * DEG),
+        StateSpec("q", "velocities/q-rad_sec", 1.0, typical_deviation=5 * DEG),
+        StateSpec("r", "velocities/r-rad_sec", 1.0, typical_deviation=5 * DEG),
+        StateSpec("h", "position/h-sl-ft", FT, typical_deviation=10.0),
+        StateSpec("u", "velocities/u-fps", FT, typical_deviation=5.0),
+        StateSpec("v", "velocities/v-fps", FT, typical_deviation=2.0),
+        StateSpec("w", "velocities/w-fps", FT, typical_deviation=2.0),
     )
 }
 
 CONTROL_CATALOGUE: dict[str, ControlSpec] = {
     c.name: c
     for c in (
-        ControlSpec('elevator', 'fcs/elevator-cmd-norm', -1.0, 1.0),
-        ControlSpec('aileron', 'fcs/aileron-cmd-norm', -1.0, 1.0),
-        ControlSpec('rudder', 'fcs/rudder-cmd-norm', -1.0, 1.0),
-        ControlSpec('throttle', 'fcs/throttle-cmd-norm[0]', 0.0, 1.0),
+        ControlSpec("elevator", "fcs/elevator-cmd-norm", -1.0, 1.0),
+        ControlSpec("aileron", "fcs/aileron-cmd-norm", -1.0, 1.0),
+        ControlSpec("rudder", "fcs/rudder-cmd-norm", -1.0, 1.0),
+        ControlSpec("throttle", "fcs/throttle-cmd-norm[0]", 0.0, 1.0),
     )
 }
 
-DEFAULT_STATES = ('vt', 'alpha', 'beta', 'phi', 'theta', 'p', 'q', 'r', 'h')
-DEFAULT_CONTROLS = ('elevator', 'aileron', 'rudder', 'throttle')
+DEFAULT_STATES = ("vt", "alpha", "beta", "phi", "theta", "p", "q", "r", "h")
+DEFAULT_CONTROLS = ("elevator", "aileron", "rudder", "throttle")
 
 
 @dataclass(frozen=True)
@@ -152,12 +152,12 @@ class AircraftDefaults:
     controls: tuple[str, ...]
     u_max: tuple[float, ...]  # symmetric deviation limits, same order as controls
     fcs_overrides: dict[str, float] = field(default_factory=dict)
-    note: str = ''
+    note: str = ""
 
 
 AIRCRAFT_DEFAULTS: dict[str, AircraftDefaults] = {
-    'f16': AircraftDefaults(
-        model='f16',
+    "f16": AircraftDefaults(
+        model="f16",
         altitude_m=3000.0,
         airspeed_mps=150.0,
         design_rate_hz=15.0,
@@ -165,11 +165,11 @@ AIRCRAFT_DEFAULTS: dict[str, AircraftDefaults] = {
         states=DEFAULT_STATES,
         controls=DEFAULT_CONTROLS,
         u_max=(0.0400, 0.076, 0.0333, 0.05),
-        fcs_overrides={'fcs/fbw-override': 1.0},
-        note='bare airframe (FBW bypassed), +-1 deg surfaces around trim, as in the paper',
+        fcs_overrides={"fcs/fbw-override": 1.0},
+        note="bare airframe (FBW bypassed), +-1 deg surfaces around trim, as in the paper",
     ),
-    'c172p': AircraftDefaults(
-        model='c172p',
+    "c172p": AircraftDefaults(
+        model="c172p",
         altitude_m=1200.0,
         airspeed_mps=55.0,
         design_rate_hz=10.0,
@@ -177,6 +177,6 @@ AIRCRAFT_DEFAULTS: dict[str, AircraftDefaults] = {
         states=DEFAULT_STATES,
         controls=DEFAULT_CONTROLS,
         u_max=(0.05, 0.03, 0.05, 0.1),
-        note='about +-1 deg surfaces around trim, aileron kept off its zero-command kink',
+        note="about +-1 deg surfaces around trim, aileron kept off its zero-command kink",
     ),
 }

@@ -32,8 +32,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -69,7 +70,7 @@ class TruthError(RuntimeError):
 # Config
 # --------------------------------------------------------------------------------------
 
-TURBULENCE_TYPES = {'none': 0, 'milspec': 3, 'tustin': 4}
+TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
 
 
 @dataclass
@@ -89,7 +90,7 @@ class JSBSimPlantConfig:
     at trim (e.g. ``['Alt']`` for a plant that does not report altitude).
     """
 
-    aircraft: str = 'f16'
+    aircraft: str = "f16"
     altitude_m: float | None = None
     altitude_ft: float | None = None
     airspeed_mps: float | None = None
@@ -109,7 +110,7 @@ class JSBSimPlantConfig:
     truth_ignore: Sequence[str] = ()
 
     @classmethod
-    def from_mapping(cls, mapping: Mapping[str, Any]) -> 'JSBSimPlantConfig':
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> JSBSimPlantConfig:
         """Build from a dict (e.g. parsed YAML); unknown keys are an error naming them."""
         if isinstance(mapping, cls):
             return mapping
@@ -182,7 +183,7 @@ def _state_spec(entry: Any, index: int) -> StateSpec:
             )
         return STATE_CATALOGUE[entry]
     if isinstance(entry, Mapping):
-        entry = (entry.get('name'), entry.get('property'), entry.get('scale', 1.0))
+        entry = (entry.get("name"), entry.get("property"), entry.get("scale", 1.0))
     if isinstance(entry, (list, tuple)) and len(entry) in (2, 3):
         name, prop = str(entry[0]), str(entry[1])
         scale = float(entry[2]) if len(entry) == 3 else 1.0
@@ -206,13 +207,13 @@ def _control_spec(entry: Any, index: int) -> ControlSpec:
             )
         return CONTROL_CATALOGUE[entry]
     if isinstance(entry, Mapping):
-        entry = tuple(entry.get(k) for k in ('name', 'property', 'lo', 'hi') if entry.get(k) is not None)
+        entry = tuple(entry.get(k) for k in ("name", "property", "lo", "hi") if entry.get(k) is not None)
     if isinstance(entry, (list, tuple)) and len(entry) in (2, 4):
         name, prop = str(entry[0]), str(entry[1])
         if len(entry) == 4:
             lo, hi = float(entry[2]), float(entry[3])
         else:
-            lo, hi = (0.0, 1.0) if 'throttle' in prop or 'mixture' in prop else (-1.0, 1.0)
+            lo, hi = (0.0, 1.0) if "throttle" in prop or "mixture" in prop else (-1.0, 1.0)
         if not lo < hi:
             raise JSBSimConfigError(f"controls[{index}] ({name}): physical range [{lo}, {hi}] is empty")
         return ControlSpec(name, prop, lo, hi)
@@ -230,7 +231,8 @@ def _vector(name: str, value: Any, size: int, default: float | None = None) -> n
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
     if arr.shape != (size,):
-        raise JSBSimConfigError(f"{name} must have {size} entries (one per {'state' if 'noise' in name else 'control'}), got {arr.size}")
+        per = "state" if "noise" in name else "control"
+        raise JSBSimConfigError(f"{name} must have {size} entries (one per {per}), got {arr.size}")
     if not np.all(np.isfinite(arr)):
         raise JSBSimConfigError(f"{name} must be finite, got {arr.tolist()}")
     return arr
@@ -247,26 +249,30 @@ def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
     if config.altitude_m is not None and config.altitude_ft is not None:
         raise JSBSimConfigError("give altitude_m or altitude_ft, not both")
     if config.altitude_ft is not None:
-        altitude_ft = _positive('altitude_ft', config.altitude_ft)
+        altitude_ft = _positive("altitude_ft", config.altitude_ft)
     else:
-        altitude_ft = _positive('altitude_m', d.altitude_m if config.altitude_m is None else config.altitude_m) / FT
-    airspeed_fps = _positive('airspeed_mps', d.airspeed_mps if config.airspeed_mps is None else config.airspeed_mps) / FT
+        altitude_ft = _positive("altitude_m", d.altitude_m if config.altitude_m is None else config.altitude_m) / FT
+    airspeed = d.airspeed_mps if config.airspeed_mps is None else config.airspeed_mps
+    airspeed_fps = _positive("airspeed_mps", airspeed) / FT
 
-    design = _positive('design_rate_hz', d.design_rate_hz if config.design_rate_hz is None else config.design_rate_hz)
+    design = _positive("design_rate_hz", d.design_rate_hz if config.design_rate_hz is None else config.design_rate_hz)
     integ = _positive(
-        'integration_rate_hz', d.integration_rate_hz if config.integration_rate_hz is None else config.integration_rate_hz
+        "integration_rate_hz",
+        d.integration_rate_hz if config.integration_rate_hz is None else config.integration_rate_hz,
     )
     ratio = integ / design
     substeps = int(round(ratio))
     if substeps < 1 or abs(ratio - substeps) > 1e-9 * ratio:
         raise JSBSimConfigError(
             f"integration_rate_hz ({integ:g}) must be an integer multiple of design_rate_hz ({design:g}); "
-            f"the ratio is {ratio:g} - e.g. design {design:g} Hz with integration {max(1, math.ceil(ratio)) * design:g} Hz"
+            f"the ratio is {ratio:g} - e.g. design {design:g} Hz with integration "
+            f"{max(1, math.ceil(ratio)) * design:g} Hz"
         )
 
     states = tuple(_state_spec(e, i) for i, e in enumerate(d.states if config.states is None else config.states))
-    controls = tuple(_control_spec(e, i) for i, e in enumerate(d.controls if config.controls is None else config.controls))
-    for kind, specs in (('states', states), ('controls', controls)):
+    control_entries = d.controls if config.controls is None else config.controls
+    controls = tuple(_control_spec(e, i) for i, e in enumerate(control_entries))
+    for kind, specs in (("states", states), ("controls", controls)):
         names = [s.name for s in specs]
         if not names:
             raise JSBSimConfigError(f"{kind} must not be empty")
@@ -282,27 +288,28 @@ def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
             raise JSBSimConfigError(f"u_max is required for control(s) {missing} (no default for them)")
         u_max = np.array([by_name[c.name] for c in controls])
     else:
-        u_max = _vector('u_max', d.u_max if config.u_max is None else config.u_max, m)
-    u_min = -u_max if config.u_min is None else _vector('u_min', config.u_min, m)
+        u_max = _vector("u_max", d.u_max if config.u_max is None else config.u_max, m)
+    u_min = -u_max if config.u_min is None else _vector("u_min", config.u_min, m)
     if np.any(u_min > 0) or np.any(u_max < 0):
         raise JSBSimConfigError(
-            f"u_min <= 0 <= u_max is required (limits are deviations from trim), got u_min={u_min.tolist()}, u_max={u_max.tolist()}"
+            f"u_min <= 0 <= u_max is required (limits are deviations from trim), "
+            f"got u_min={u_min.tolist()}, u_max={u_max.tolist()}"
         )
 
-    noise = _vector('measurement_noise_std', config.measurement_noise_std, n, default=0.0)
+    noise = _vector("measurement_noise_std", config.measurement_noise_std, n, default=0.0)
     if np.any(noise < 0):
         raise JSBSimConfigError(f"measurement_noise_std must be >= 0, got {noise.tolist()}")
 
     turb = dict(config.turbulence or {})
-    unknown = sorted(set(turb) - {'type', 'windspeed_20ft_mps', 'severity'})
+    unknown = sorted(set(turb) - {"type", "windspeed_20ft_mps", "severity"})
     if unknown:
         raise JSBSimConfigError(f"turbulence: unknown key(s) {unknown}; use type, windspeed_20ft_mps, severity")
-    ttype = str(turb.get('type', 'none'))
+    ttype = str(turb.get("type", "none"))
     if ttype not in TURBULENCE_TYPES:
         raise JSBSimConfigError(f"turbulence.type: {ttype!r} is not one of {sorted(TURBULENCE_TYPES)}")
-    wind = float(turb.get('windspeed_20ft_mps', 0.0))
-    severity = int(turb.get('severity', 0))
-    if ttype != 'none' and not (0 <= severity <= 7):
+    wind = float(turb.get("windspeed_20ft_mps", 0.0))
+    severity = int(turb.get("severity", 0))
+    if ttype != "none" and not (0 <= severity <= 7):
         raise JSBSimConfigError(f"turbulence.severity must be 0..7 (MIL-F-8785C), got {severity}")
     if wind < 0:
         raise JSBSimConfigError(f"turbulence.windspeed_20ft_mps must be >= 0, got {wind}")
@@ -332,7 +339,7 @@ def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
 # Mapping the linearisation onto the plant's vectors
 # --------------------------------------------------------------------------------------
 
-_WRAPPED_PROPS = {'attitude/psi-rad', 'attitude/heading-true-rad', 'attitude/psi-deg'}
+_WRAPPED_PROPS = {"attitude/psi-rad", "attitude/heading-true-rad", "attitude/psi-deg"}
 
 _R2D = 180.0 / math.pi
 
@@ -342,67 +349,69 @@ def _simple(state: str, factor: float = 1.0) -> Callable[[Mapping[str, float]], 
 
 
 def _u_row(t):
-    a, b, v = t['Alpha'], t['Beta'], t['Vt']
-    return {'Vt': math.cos(a) * math.cos(b), 'Alpha': -v * math.sin(a) * math.cos(b), 'Beta': -v * math.cos(a) * math.sin(b)}
+    a, b, v = t["Alpha"], t["Beta"], t["Vt"]
+    return {"Vt": math.cos(a) * math.cos(b), "Alpha": -v * math.sin(a) * math.cos(b),
+            "Beta": -v * math.cos(a) * math.sin(b)}
 
 
 def _v_row(t):
-    b, v = t['Beta'], t['Vt']
-    return {'Vt': math.sin(b), 'Beta': v * math.cos(b)}
+    b, v = t["Beta"], t["Vt"]
+    return {"Vt": math.sin(b), "Beta": v * math.cos(b)}
 
 
 def _w_row(t):
-    a, b, v = t['Alpha'], t['Beta'], t['Vt']
-    return {'Vt': math.sin(a) * math.cos(b), 'Alpha': v * math.cos(a) * math.cos(b), 'Beta': -v * math.sin(a) * math.sin(b)}
+    a, b, v = t["Alpha"], t["Beta"], t["Vt"]
+    return {"Vt": math.sin(a) * math.cos(b), "Alpha": v * math.cos(a) * math.cos(b),
+            "Beta": -v * math.sin(a) * math.sin(b)}
 
 
 # JSBSim property -> its first-order dependence on FGLinearization's states at trim, in the
 # property's own units per the linearisation state's unit (ft/s, rad, rad/s, ft).
 LINEARIZATION_MAP: dict[str, Callable[[Mapping[str, float]], dict[str, float]]] = {
-    'velocities/vt-fps': _simple('Vt'),
-    'aero/alpha-rad': _simple('Alpha'),
-    'aero/alpha-deg': _simple('Alpha', _R2D),
-    'aero/beta-rad': _simple('Beta'),
-    'aero/beta-deg': _simple('Beta', _R2D),
-    'attitude/phi-rad': _simple('Phi'),
-    'attitude/roll-rad': _simple('Phi'),
-    'attitude/phi-deg': _simple('Phi', _R2D),
-    'attitude/theta-rad': _simple('Theta'),
-    'attitude/pitch-rad': _simple('Theta'),
-    'attitude/theta-deg': _simple('Theta', _R2D),
-    'attitude/psi-rad': _simple('Psi'),
-    'attitude/heading-true-rad': _simple('Psi'),
-    'attitude/psi-deg': _simple('Psi', _R2D),
-    'velocities/p-rad_sec': _simple('P'),
-    'velocities/q-rad_sec': _simple('Q'),
-    'velocities/r-rad_sec': _simple('R'),
-    'velocities/p-aero-rad_sec': _simple('P'),
-    'velocities/q-aero-rad_sec': _simple('Q'),
-    'velocities/r-aero-rad_sec': _simple('R'),
-    'position/h-sl-ft': _simple('Alt'),
-    'position/h-sl-meters': _simple('Alt', FT),
-    'velocities/u-fps': _u_row,
-    'velocities/v-fps': _v_row,
-    'velocities/w-fps': _w_row,
-    'velocities/u-aero-fps': _u_row,
-    'velocities/v-aero-fps': _v_row,
-    'velocities/w-aero-fps': _w_row,
+    "velocities/vt-fps": _simple("Vt"),
+    "aero/alpha-rad": _simple("Alpha"),
+    "aero/alpha-deg": _simple("Alpha", _R2D),
+    "aero/beta-rad": _simple("Beta"),
+    "aero/beta-deg": _simple("Beta", _R2D),
+    "attitude/phi-rad": _simple("Phi"),
+    "attitude/roll-rad": _simple("Phi"),
+    "attitude/phi-deg": _simple("Phi", _R2D),
+    "attitude/theta-rad": _simple("Theta"),
+    "attitude/pitch-rad": _simple("Theta"),
+    "attitude/theta-deg": _simple("Theta", _R2D),
+    "attitude/psi-rad": _simple("Psi"),
+    "attitude/heading-true-rad": _simple("Psi"),
+    "attitude/psi-deg": _simple("Psi", _R2D),
+    "velocities/p-rad_sec": _simple("P"),
+    "velocities/q-rad_sec": _simple("Q"),
+    "velocities/r-rad_sec": _simple("R"),
+    "velocities/p-aero-rad_sec": _simple("P"),
+    "velocities/q-aero-rad_sec": _simple("Q"),
+    "velocities/r-aero-rad_sec": _simple("R"),
+    "position/h-sl-ft": _simple("Alt"),
+    "position/h-sl-meters": _simple("Alt", FT),
+    "velocities/u-fps": _u_row,
+    "velocities/v-fps": _v_row,
+    "velocities/w-fps": _w_row,
+    "velocities/u-aero-fps": _u_row,
+    "velocities/v-aero-fps": _v_row,
+    "velocities/w-aero-fps": _w_row,
 }
 
 # Control property (index suffix stripped) -> FGLinearization input.
 LINEARIZATION_INPUTS = {
-    'fcs/throttle-cmd-norm': 'ThtlCmd',
-    'fcs/aileron-cmd-norm': 'DaCmd',
-    'fcs/elevator-cmd-norm': 'DeCmd',
-    'fcs/rudder-cmd-norm': 'DrCmd',
+    "fcs/throttle-cmd-norm": "ThtlCmd",
+    "fcs/aileron-cmd-norm": "DaCmd",
+    "fcs/elevator-cmd-norm": "DeCmd",
+    "fcs/rudder-cmd-norm": "DrCmd",
 }
 
 # FGLinearization states that never enter the truth: latitude/longitude only integrate, and
 # the propeller RPM row is not a dynamic (FGStateSpace re-settles the propeller to steady state
 # at every evaluation, so its thrust is already quasi-steady in the other rows).
-_ALWAYS_DROPPED = ('Latitude', 'Longitude', 'Rpm0', 'Rpm1', 'Rpm2', 'Rpm3')
+_ALWAYS_DROPPED = ("Latitude", "Longitude", "Rpm0", "Rpm1", "Rpm2", "Rpm3")
 # ... and states that may be dropped when not reported, because nothing depends on them.
-_DROPPED_UNLESS_REPORTED = ('Psi',)
+_DROPPED_UNLESS_REPORTED = ("Psi",)
 
 
 def map_linearization(
@@ -457,7 +466,7 @@ def map_linearization(
     u_names = list(lin.u_names)
     cols = []
     for c in controls:
-        key = c.prop.split('[')[0]
+        key = c.prop.split("[")[0]
         if key not in LINEARIZATION_INPUTS:
             raise TruthError(
                 f"control {c.name!r} ({c.prop}) is not one of FGLinearization's inputs "
@@ -523,7 +532,8 @@ class JSBSimPlant:
     configured ones intersected with the physical command range around trim),
     ``trim_commands`` (m,) absolute normalised commands at trim, ``trim_settings`` (dict of the
     trim's JSBSim properties), ``last_clamped`` (bool) and ``last_u`` (m,) the deviation the
-    last ``step`` actually applied, ``last_x`` (n,) the last measured state returned, ``time`` (s since reset), ``linearization``
+    last ``step`` actually applied, ``last_x`` (n,) the last measured state returned, ``time`` (s since reset),
+    ``linearization``
     (:class:`Linearization` or ``None``), ``timings`` (dict, seconds).
     """
 
@@ -562,8 +572,8 @@ class JSBSimPlant:
             fdm = self._build_trimmed(jsbsim_seed=0, turbulence=False)
             self.linearization = _linearize(fdm, r.dt_int)
             del fdm  # FGLinearization re-initialised it; fly a fresh, untouched instance
-            self.timings['linearization'] = self.linearization.seconds
-            self.timings['trim_and_linearization'] = time.perf_counter() - t0
+            self.timings["linearization"] = self.linearization.seconds
+            self.timings["trim_and_linearization"] = time.perf_counter() - t0
         self.reset(cfg.seed)
 
     # -- construction helpers ---------------------------------------------------------
@@ -585,19 +595,19 @@ class JSBSimPlant:
                 fdm[prop] = value
             except KeyError:
                 raise JSBSimConfigError(f"fcs_overrides: {self.aircraft} has no property {prop!r}") from None
-        fdm['ic/h-sl-ft'] = r.altitude_ft
-        fdm['ic/vt-fps'] = r.airspeed_fps
-        fdm['ic/gamma-deg'] = 0.0
-        fdm['ic/psi-true-rad'] = r.heading_rad
+        fdm["ic/h-sl-ft"] = r.altitude_ft
+        fdm["ic/vt-fps"] = r.airspeed_fps
+        fdm["ic/gamma-deg"] = 0.0
+        fdm["ic/psi-true-rad"] = r.heading_rad
         fdm.run_ic()
-        fdm['propulsion/set-running'] = -1
+        fdm["propulsion/set-running"] = -1
         capture = _CaptureLogger()
         previous = _jsbsim.get_logger()
         _jsbsim.set_logger(capture)
         try:
             fdm.do_trim(1)
         except _jsbsim.BaseError as exc:
-            reason = ' '.join(t.strip() for t in capture.text if t.strip()) or str(exc)
+            reason = " ".join(t.strip() for t in capture.text if t.strip()) or str(exc)
             raise TrimError(
                 f"JSBSim could not trim the {self._condition()}: {reason}. "
                 f"Try another altitude_m / airspeed_mps (default: {AIRCRAFT_DEFAULTS[self.aircraft].altitude_m} m, "
@@ -606,13 +616,13 @@ class JSBSimPlant:
         finally:
             _jsbsim.set_logger(previous)
         if r.fuel_freeze:
-            fdm['propulsion/fuel_freeze'] = 1
-        fdm['simulation/randomseed'] = int(jsbsim_seed)
+            fdm["propulsion/fuel_freeze"] = 1
+        fdm["simulation/randomseed"] = int(jsbsim_seed)
         ttype, wind_fps, severity = r.turbulence
         if ttype and turbulence:
-            fdm['atmosphere/turb-type'] = ttype
-            fdm['atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps'] = wind_fps
-            fdm['atmosphere/turbulence/milspec/severity'] = severity
+            fdm["atmosphere/turb-type"] = ttype
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = wind_fps
+            fdm["atmosphere/turbulence/milspec/severity"] = severity
         return fdm
 
     # -- Plant protocol ---------------------------------------------------------------
@@ -627,15 +637,15 @@ class JSBSimPlant:
         jsb_seed = int(self._rng.integers(0, 2**31 - 1))
         t0 = time.perf_counter()
         fdm = self._build_trimmed(jsb_seed)
-        self.timings['trim'] = time.perf_counter() - t0
+        self.timings["trim"] = time.perf_counter() - t0
         r = self._r
         pm = fdm.get_property_manager()
-        self._state_nodes = [_node(pm, s.prop, 'states', s.name) for s in r.states]
-        self._control_nodes = [_node(pm, c.prop, 'controls', c.name) for c in r.controls]
+        self._state_nodes = [_node(pm, s.prop, "states", s.name) for s in r.states]
+        self._control_nodes = [_node(pm, c.prop, "controls", c.name) for c in r.controls]
         self._scales = np.array([s.scale for s in r.states])
         self._wrap = np.array([s.wrap for s in r.states])
         # the reported value wraps at 2 pi (or 360 deg) times the state's scale
-        self._period = np.array([(360.0 if s.prop.endswith('-deg') else 2 * math.pi) * s.scale for s in r.states])
+        self._period = np.array([(360.0 if s.prop.endswith("-deg") else 2 * math.pi) * s.scale for s in r.states])
         self._fdm = fdm
         self.trim_commands = np.array([nd.get_double_value() for nd in self._control_nodes])
         lo = np.array([c.lo for c in r.controls]) - self.trim_commands
@@ -644,9 +654,9 @@ class JSBSimPlant:
         self.u_max = np.maximum(np.minimum(r.u_max_cfg, hi), 0.0)
         self.trim_settings = {
             p: fdm[p] for p in (
-                'fcs/pitch-trim-cmd-norm', 'fcs/roll-trim-cmd-norm', 'fcs/yaw-trim-cmd-norm',
-                'fcs/elevator-cmd-norm', 'fcs/aileron-cmd-norm', 'fcs/rudder-cmd-norm',
-                'fcs/throttle-cmd-norm', 'aero/alpha-rad', 'attitude/theta-rad',
+                "fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm",
+                "fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm",
+                "fcs/throttle-cmd-norm", "aero/alpha-rad", "attitude/theta-rad",
             )
         }
         # A new flight: wrapped angles start in (-pi, pi], not on the last flight's branch.
@@ -742,22 +752,22 @@ def _node(pm, prop: str, kind: str, name: str):
     return node
 
 
-_UNIT_SUFFIXES = (('-rad_sec', 'rad/s'), ('-deg_sec', 'deg/s'), ('-rad', 'rad'), ('-deg', 'deg'),
-                  ('-fps', 'ft/s'), ('-ft', 'ft'), ('-meters', 'm'), ('-norm', 'norm'))
-_TO_SI = {('ft/s', FT): 'm/s', ('ft', FT): 'm', ('deg', math.pi / 180): 'rad', ('deg/s', math.pi / 180): 'rad/s'}
+_UNIT_SUFFIXES = (("-rad_sec", "rad/s"), ("-deg_sec", "deg/s"), ("-rad", "rad"), ("-deg", "deg"),
+                  ("-fps", "ft/s"), ("-ft", "ft"), ("-meters", "m"), ("-norm", "norm"))
+_TO_SI = {("ft/s", FT): "m/s", ("ft", FT): "m", ("deg", math.pi / 180): "rad", ("deg/s", math.pi / 180): "rad/s"}
 
 
 def _si_unit(s: StateSpec) -> str:
     """The unit of ``scale * fdm[prop]``, read off JSBSim's property-name suffix."""
-    base = next((u for suffix, u in _UNIT_SUFFIXES if s.prop.split('[')[0].endswith(suffix)), None)
+    base = next((u for suffix, u in _UNIT_SUFFIXES if s.prop.split("[")[0].endswith(suffix)), None)
     if base is None:
-        return 'unknown' if s.scale == 1.0 else f'{s.scale:g} x JSBSim units'
+        return "unknown" if s.scale == 1.0 else f"{s.scale:g} x JSBSim units"
     if s.scale == 1.0:
         return base
     for (b, k), si in _TO_SI.items():
         if b == base and abs(s.scale - k) < 1e-12 * k:
             return si
-    return f'{s.scale:g} {base}'
+    return f"{s.scale:g} {base}"
 
 
 def _linearize(fdm, dt_int: float) -> Linearization:
@@ -780,7 +790,7 @@ def _linearize(fdm, dt_int: float) -> Linearization:
 
 
 def truth_doublet_errors(
-    plant: 'JSBSimPlant', amplitude: Sequence[float] | None = None, hold_s: float = 1.0, tail_s: float = 2.0
+    plant: JSBSimPlant, amplitude: Sequence[float] | None = None, hold_s: float = 1.0, tail_s: float = 2.0
 ) -> dict[str, np.ndarray]:
     """How well the discrete truth predicts the nonlinear plant: one doublet per input.
 
@@ -818,7 +828,7 @@ def truth_doublet_errors(
     plant.reset()
     tiny = np.finfo(float).tiny
     return {
-        'relative': err / np.maximum(rms, tiny),
-        'normalized': err / np.maximum(rms.max(axis=0, keepdims=True), tiny),
-        'response_rms': rms,
+        "relative": err / np.maximum(rms, tiny),
+        "normalized": err / np.maximum(rms.max(axis=0, keepdims=True), tiny),
+        "response_rms": rms,
     }

@@ -37,7 +37,7 @@ class LinearPlant:
         self.reset(seed)
 
     @classmethod
-    def from_npz(cls, path: str | Path, **kwargs) -> "LinearPlant":
+    def from_npz(cls, path: str | Path, **kwargs) -> LinearPlant:
         with np.load(path) as data:
             return cls(data["A"], data["B"], **kwargs)
 

@@ -19,8 +19,8 @@ well conditioned.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -53,7 +53,7 @@ class LQRStabilizer:
     @classmethod
     def from_model(
         cls, A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, x_ref: np.ndarray
-    ) -> 'LQRStabilizer':
+    ) -> LQRStabilizer:
         """Discrete infinite-horizon LQR: ``K = (R + B'PB)^-1 B'PA``, ``P`` from the DARE."""
         P = sla.solve_discrete_are(A, B, Q, R)
         K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
@@ -65,7 +65,7 @@ class LQRStabilizer:
         plant,
         typical_deviation: Sequence[float] | None = None,
         input_share: float = 0.5,
-    ) -> 'LQRStabilizer':
+    ) -> LQRStabilizer:
         """LQR on ``plant.truth()`` with Bryson's-rule weights.
 
         ``typical_deviation`` (n,) SI: the excursion from trim that is "a lot" for each state
@@ -147,7 +147,7 @@ def fly_initial_data(
     if controller is None:
         controller = LQRStabilizer.from_plant(plant)
     if x is None:
-        x = getattr(plant, 'last_x', None)
+        x = getattr(plant, "last_x", None)
         if x is None:
             raise ValueError("reset=False needs a plant that exposes its last measured state as last_x")
     u_lim = np.minimum(-np.asarray(plant.u_min), np.asarray(plant.u_max))
