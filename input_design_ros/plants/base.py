@@ -7,6 +7,14 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 
+class PlantConfigError(ValueError):
+    """A plant config that cannot work; the message names the field and the fix.
+
+    Every plant's config error derives from it (e.g. ``JSBSimConfigError``), so one ``except``
+    catches them all; a ``ValueError`` so command-line tools report it as one line.
+    """
+
+
 @runtime_checkable
 class Plant(Protocol):
     """A discrete-time plant sampled every ``dt`` seconds.

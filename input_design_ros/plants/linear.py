@@ -14,6 +14,8 @@ import numpy as np
 class LinearPlant:
     """A (n x n), B (n x m), noise_std sigma (state units), dt [s]; u clamped to [u_min, u_max]."""
 
+    kind = "linear"  # what plant_info reports; the factory's example plant overrides it
+
     def __init__(self, A, B, noise_std: float = 0.0, dt: float = 1.0, x0=None,
                  u_min=None, u_max=None, state_names=None, control_names=None, seed: int = 0):
         self.A = np.asarray(A, float)

@@ -115,6 +115,102 @@ def held_random_excitation(
     return out
 
 
+class InitialFlight:
+    """Stabilised, excited flight one sample at a time: the step-wise form of :func:`fly_initial_data`.
+
+    For callers that step the plant themselves (a real-time ROS bridge steps it from a timer)::
+
+        flight = InitialFlight(plant, seconds, share, seed, controller)  # resets the plant
+        x = flight.x0
+        for k in range(flight.steps):
+            x = plant.step(flight.command(k, x))
+
+    flies exactly (bit for bit) what ``fly_initial_data`` with the same arguments flies, which
+    is implemented as :meth:`fly`.  Construction does everything ``fly_initial_data`` does before
+    its loop: reset the plant with ``seed`` (``reset=True``), build the default controller after
+    that reset, and draw the whole excitation up front from a generator of its own seeded by
+    ``seed`` (so stepping later, at any pace, cannot change it).
+
+    Hold-only mode: ``command(k, x)`` for ``k >= steps`` returns ``controller(x)`` alone (no
+    excitation), so a bridge may keep calling it with a growing ``k`` to hold the aircraft near
+    trim once the excitation phase is over; :meth:`hold` is the same without a step index.
+
+    Attributes: ``plant``; ``controller`` (n,) absolute state -> (m,) deviation command;
+    ``steps`` = ``round(seconds / plant.dt)`` (>= 1); ``excitation`` (m, steps) the held random
+    signal in the plant's command units, ``excitation[:, k]`` added at step ``k``; ``x0`` (n,)
+    the measured state the flight starts from (absolute); ``dt`` (s).
+    """
+
+    def __init__(
+        self,
+        plant,
+        seconds: float,
+        excitation_amplitude: float | Sequence[float],
+        seed: int,
+        controller: Callable[[np.ndarray], np.ndarray] | None = None,
+        reset: bool = True,
+        mean_hold_s: float | None = None,
+    ):
+        share = np.broadcast_to(np.asarray(excitation_amplitude, dtype=float), np.shape(plant.u_max)).copy()
+        if np.any(share < 0) or np.any(share > 1):
+            raise ValueError(f"excitation_amplitude is a share of the input limits, 0..1; got {share}")
+        steps = int(round(seconds / plant.dt))
+        if steps < 1:
+            raise ValueError(f"seconds ({seconds}) is shorter than one step ({plant.dt} s)")
+        rng = np.random.default_rng(seed)
+        x = plant.reset(seed) if reset else None
+        if controller is None:
+            controller = LQRStabilizer.from_plant(plant)
+        if x is None:
+            x = getattr(plant, "last_x", None)
+            if x is None:
+                raise ValueError("reset=False needs a plant that exposes its last measured state as last_x")
+        u_lim = np.minimum(-np.asarray(plant.u_min), np.asarray(plant.u_max))
+        if not np.all(np.isfinite(u_lim)):
+            # The excitation is a share of the limits: unbounded inputs would make it inf/NaN.
+            names = getattr(plant, "control_names", range(u_lim.size))
+            raise ValueError(
+                f"the initial flight's excitation is a share of the input limits, but input(s) "
+                f"{[str(nm) for nm, v in zip(names, u_lim) if not np.isfinite(v)]} have none: "
+                f"give the plant finite u_min / u_max"
+            )
+        hold = 5.0 if mean_hold_s is None else mean_hold_s / plant.dt
+        self.plant = plant
+        self.controller = controller
+        self.steps = steps
+        self.dt = float(plant.dt)
+        self.excitation = held_random_excitation(share * u_lim, steps, rng, mean_hold_steps=hold)
+        self.x0 = np.array(x, dtype=float)
+
+    def command(self, k: int, x: np.ndarray) -> np.ndarray:
+        """The deviation command (m,) to hold for step ``k`` from measured state ``x`` (n,).
+
+        ``controller(x) + excitation[:, k]`` for ``0 <= k < steps``; ``controller(x)`` alone
+        for ``k >= steps`` (hold-only mode).  The plant clamps it to its limits.
+        """
+        if k < 0:
+            raise ValueError(f"step index k must be >= 0, got {k}")
+        if k >= self.steps:
+            return self.hold(x)
+        return self.controller(x) + self.excitation[:, k]
+
+    def hold(self, x: np.ndarray) -> np.ndarray:
+        """The controller's command (m,) alone for measured state ``x`` (n,): no excitation."""
+        return self.controller(x)
+
+    def fly(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fly all ``steps`` from ``x0``; return ``(X, U)`` as :func:`fly_initial_data` does."""
+        plant, x = self.plant, self.x0
+        X = np.zeros((x.size, self.steps + 1))
+        U = np.zeros((self.excitation.shape[0], self.steps))
+        X[:, 0] = x
+        for k in range(self.steps):
+            x = plant.step(self.command(k, x))
+            U[:, k] = plant.last_u
+            X[:, k + 1] = x
+        return X, U
+
+
 def fly_initial_data(
     plant,
     seconds: float,
@@ -134,31 +230,6 @@ def fly_initial_data(
     ``controller``: maps a measured state to a deviation command (default
     :meth:`LQRStabilizer.from_plant`); ``seed`` seeds the excitation and, with ``reset``, the
     plant's reset (noise, turbulence); ``mean_hold_s``: mean hold time of the excitation's
-    levels (default 5 design steps).
+    levels (default 5 design steps).  The same flight step by step: :class:`InitialFlight`.
     """
-    share = np.broadcast_to(np.asarray(excitation_amplitude, dtype=float), np.shape(plant.u_max)).copy()
-    if np.any(share < 0) or np.any(share > 1):
-        raise ValueError(f"excitation_amplitude is a share of the input limits, 0..1; got {share}")
-    steps = int(round(seconds / plant.dt))
-    if steps < 1:
-        raise ValueError(f"seconds ({seconds}) is shorter than one step ({plant.dt} s)")
-    rng = np.random.default_rng(seed)
-    x = plant.reset(seed) if reset else None
-    if controller is None:
-        controller = LQRStabilizer.from_plant(plant)
-    if x is None:
-        x = getattr(plant, "last_x", None)
-        if x is None:
-            raise ValueError("reset=False needs a plant that exposes its last measured state as last_x")
-    u_lim = np.minimum(-np.asarray(plant.u_min), np.asarray(plant.u_max))
-    hold = 5.0 if mean_hold_s is None else mean_hold_s / plant.dt
-    e = held_random_excitation(share * u_lim, steps, rng, mean_hold_steps=hold)
-    n, m = len(x), e.shape[0]
-    X = np.zeros((n, steps + 1))
-    U = np.zeros((m, steps))
-    X[:, 0] = x
-    for k in range(steps):
-        x = plant.step(controller(x) + e[:, k])
-        U[:, k] = plant.last_u
-        X[:, k + 1] = x
-    return X, U
+    return InitialFlight(plant, seconds, excitation_amplitude, seed, controller, reset, mean_hold_s).fly()

@@ -1,0 +1,303 @@
+"""One way to build a plant, its stabiliser and its description, for the experiments and the nodes.
+
+The experiments (:class:`~input_design_ros.experiments.Scenario`) and the ROS nodes read the same
+``plant.*`` parameters; both build from them here, so neither imports the other:
+
+- :func:`make_plant` builds a plant from the flat ``plant.*`` keys (prefix removed);
+- :func:`make_stabilizer` gives the controller the initial data are flown under;
+- :func:`plant_info` describes a plant as plain lists / floats for a planner that has none;
+- :class:`InitialFlight` (re-exported from :mod:`~input_design_ros.plants.stabilizer`) flies the
+  initial data one sample at a time, bit-identical to :func:`fly_initial_data`.
+
+A ROS bridge flies its initial data as::
+
+    plant = make_plant(params, seed)
+    flight = InitialFlight(plant, seconds, share, seed, controller=make_stabilizer(plant))
+    x = flight.x0
+    # every timer tick k: x = plant.step(flight.command(k, x)); for k >= flight.steps the
+    # command is the stabiliser's alone (hold-only mode)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .base import Plant, PlantConfigError
+from .linear import LinearPlant
+from .stabilizer import InitialFlight, LQRStabilizer, fly_initial_data
+
+__all__ = [
+    "KINDS",
+    "InitialFlight",
+    "PlantConfigError",
+    "fly_initial_data",
+    "make_plant",
+    "make_stabilizer",
+    "plant_info",
+]
+
+KINDS = ("jsbsim", "example", "linear")
+
+_EXAMPLE_KEYS = ("noise_std",)
+_LINEAR_KEYS = ("A", "B", "npz", "noise_std", "dt", "u_min", "u_max", "state_names", "control_names", "x0")
+
+
+def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
+    """Build the plant the flat ``plant.*`` parameters describe (``plant.`` prefix removed).
+
+    ``kind`` chooses the plant:
+
+    - ``"jsbsim"`` (default): a :class:`~input_design_ros.plants.jsbsim_plant.JSBSimPlant`; the
+      other keys are :class:`~input_design_ros.plants.jsbsim_config.JSBSimPlantConfig` fields.
+      Dotted keys, as a ROS params file flattens nested ones, are nested back one level
+      (``turbulence.type: milspec`` -> ``turbulence: {type: milspec}``).
+    - ``"example"``: the built-in two-mass system (:func:`~input_design_ros.examples.example_plant`);
+      key ``noise_std`` (process noise std, state units; default 0.01).
+    - ``"linear"``: a known :class:`~input_design_ros.plants.linear.LinearPlant`
+      ``x' = A x + B u + v``; ``A`` (n, n) and ``B`` (n, m) as lists of rows (or flat row-major
+      lists, since ROS parameters cannot nest), or ``npz``: a path to an ``.npz`` with arrays
+      ``A`` and ``B``; optional ``noise_std`` (>= 0, state units; default 0), ``dt`` (s; default
+      1), ``u_min`` / ``u_max`` (scalar or (m,), absolute; default unbounded, but an initial
+      flight needs finite limits), ``state_names`` (n,), ``control_names`` (m,), ``x0`` (n,)
+      the state every reset starts from (default zeros).
+
+    ``seed`` seeds the plant's noise (and turbulence); it overrides a ``seed`` key.  Raises
+    :class:`PlantConfigError` (a ``ValueError``) naming the field and the fix.
+    """
+    if not isinstance(params, Mapping):
+        raise PlantConfigError(f"plant parameters must be a mapping of plant.* keys, got {type(params).__name__}")
+    cfg = dict(params)
+    kind = cfg.pop("kind", "jsbsim")
+    if kind == "jsbsim":
+        from .jsbsim_plant import JSBSimPlant
+
+        return JSBSimPlant(_nest_dotted(cfg), seed=seed)
+    if kind == "example":
+        _check_keys("example", cfg, _EXAMPLE_KEYS)
+        from ..examples import example_plant
+
+        plant = example_plant(seed=seed, noise_std=_noise_std(cfg.get("noise_std", 0.01)))
+        plant.kind = "example"  # a LinearPlant; plant_info reports what it was built as
+        return plant
+    if kind == "linear":
+        return _linear_plant(cfg, seed)
+    raise PlantConfigError(f"plant.kind: {kind!r} is not a plant kind; use one of {', '.join(map(repr, KINDS))}")
+
+
+def make_stabilizer(plant) -> LQRStabilizer:
+    """The controller initial data are flown under: ``u = -K (x - x_trim)``, (n,) -> (m,).
+
+    Plants with a truth linearisation (JSBSim aircraft) get
+    :meth:`LQRStabilizer.from_plant` (an LQR on their discrete truth); known linear plants
+    (``linear``, ``example``) need no stabiliser and get a zero gain about ``x_trim``, so their
+    initial data are the excitation alone.  Uses the plant's ``x_trim`` and limits as its
+    last reset left them (a JSBSim plant trims to the same point at every reset).
+    """
+    if hasattr(plant, "linearization"):
+        return LQRStabilizer.from_plant(plant)
+    return LQRStabilizer(np.zeros((len(plant.control_names), len(plant.state_names))),
+                         np.asarray(plant.x_trim, float))
+
+
+def plant_info(plant) -> dict[str, Any]:
+    """What a planner without the plant must know of it, as plain (YAML/JSON-safe) values.
+
+    Keys (also the planner's parameter names): ``state_names`` (n,) and ``control_names`` (m,)
+    lists of str; ``dt`` float (s); ``x_trim`` (n,) absolute state at the operating point (SI);
+    ``u_trim``, ``u_min``, ``u_max`` (m,) in the plant's command units (``u_min``/``u_max`` may
+    be +-inf for an unbounded linear plant); plus ``kind`` and ``aircraft`` where known.
+    """
+    info: dict[str, Any] = {}
+    kind = getattr(plant, "kind", None)
+    if kind is not None:
+        info["kind"] = str(kind)
+    aircraft = getattr(plant, "aircraft", None)
+    if aircraft is not None:
+        info["aircraft"] = str(aircraft)
+    info["state_names"] = [str(s) for s in plant.state_names]
+    info["control_names"] = [str(c) for c in plant.control_names]
+    info["dt"] = float(plant.dt)
+    for key in ("x_trim", "u_trim", "u_min", "u_max"):
+        info[key] = [float(v) for v in np.asarray(getattr(plant, key), dtype=float).ravel()]
+    return info
+
+
+# -- helpers ----------------------------------------------------------------------------
+
+def _check_keys(kind: str, cfg: Mapping[str, Any], known: tuple[str, ...]) -> None:
+    unknown = sorted(set(cfg) - set(known))
+    if unknown:
+        raise PlantConfigError(
+            f"plant: unknown key(s) {['plant.' + k for k in unknown]} for plant.kind {kind!r}; "
+            f"known keys: {', '.join('plant.' + k for k in ('kind', *known))}"
+        )
+
+
+def _nest_dotted(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in cfg.items():
+        head, dot, tail = str(key).partition(".")
+        if dot:
+            nested.setdefault(head, {})[tail] = value
+        else:
+            out[key] = value
+    for head, sub in nested.items():
+        if head in out:
+            raise PlantConfigError(
+                f"plant.{head} is given both as a value and as plant.{head}.* keys "
+                f"({sorted(sub)}); give one of them"
+            )
+        out[head] = sub
+    return out
+
+
+def _noise_std(value: Any, field: str = "plant.noise_std") -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"{field} must be a number >= 0 (state units), got {value!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise PlantConfigError(f"{field} must be a finite number >= 0 (state units), got {value!r}")
+    return v
+
+
+def _matrix(field: str, value: Any, rows: int | None = None) -> np.ndarray:
+    """``value`` as a finite 2-D float array; a flat list is read row-major (``rows`` known or square)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"{field} must be a list of rows of numbers, got {value!r}") from None
+    if arr.ndim == 1 and arr.size:
+        if rows is None:
+            n = math.isqrt(arr.size)
+            if n * n != arr.size:
+                raise PlantConfigError(
+                    f"{field}: a flat list must have n*n entries (row-major), got {arr.size}; "
+                    f"or give a list of rows"
+                )
+            rows = n
+        if arr.size % rows:
+            raise PlantConfigError(
+                f"{field}: a flat list must have a multiple of {rows} entries (row-major, {rows} rows), "
+                f"got {arr.size}; or give a list of rows"
+            )
+        arr = arr.reshape(rows, -1)
+    if arr.ndim != 2 or arr.size == 0:
+        raise PlantConfigError(f"{field} must be a non-empty list of rows (a matrix), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PlantConfigError(f"{field} must be finite numbers")
+    return arr
+
+
+def _model(cfg: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    if "npz" in cfg:
+        if "A" in cfg or "B" in cfg:
+            raise PlantConfigError("plant: give plant.A and plant.B, or plant.npz, not both")
+        A_raw, B_raw = _load_npz(Path(str(cfg["npz"])).expanduser())
+        a_field, b_field = "plant.npz array A", "plant.npz array B"
+    else:
+        missing = [k for k in ("A", "B") if k not in cfg]
+        if missing:
+            raise PlantConfigError(
+                f"plant.kind 'linear' needs {' and '.join('plant.' + k for k in missing)}: give plant.A (n x n) "
+                f"and plant.B (n x m) as lists of rows, or plant.npz (a path to an .npz with arrays A and B)"
+            )
+        A_raw, B_raw = cfg["A"], cfg["B"]
+        a_field, b_field = "plant.A", "plant.B"
+    A = _matrix(a_field, A_raw)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise PlantConfigError(f"{a_field} must be square (n x n), got {A.shape[0]} x {A.shape[1]}")
+    B = _matrix(b_field, B_raw, rows=n)
+    if B.shape[0] != n:
+        raise PlantConfigError(
+            f"{b_field} must have one row per state: A is {n} x {n} but B is {B.shape[0]} x {B.shape[1]}"
+        )
+    return A, B
+
+
+def _load_npz(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise PlantConfigError(f"plant.npz: cannot read {path} as an .npz with arrays A and B: {exc}") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise PlantConfigError(f"plant.npz: {path} is a single array, not an .npz; save numpy.savez(path, A=A, B=B)")
+    with data:
+        missing = [k for k in ("A", "B") if k not in data.files]
+        if missing:
+            raise PlantConfigError(
+                f"plant.npz: {path} has no array(s) {missing} (it has {sorted(data.files)}); "
+                f"save the model with numpy.savez(path, A=A, B=B)"
+            )
+        return data["A"], data["B"]
+
+
+def _limit(field: str, value: Any, m: int, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(m, default)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"{field} must be a number or {m} numbers (one per input), got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,) or np.any(np.isnan(arr)):
+        raise PlantConfigError(f"{field} must be a number or {m} numbers (one per input), got {value!r}")
+    return arr
+
+
+def _names(field: str, value: Any, size: int, what: str) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    if isinstance(value, str) or not hasattr(value, "__len__"):
+        raise PlantConfigError(f"{field} must be a list of {size} names (one per {what}), got {value!r}")
+    names = tuple(str(v) for v in value)
+    if len(names) != size:
+        raise PlantConfigError(f"{field} must have {size} names (one per {what}), got {len(names)}")
+    dup = sorted({s for s in names if names.count(s) > 1})
+    if dup:
+        raise PlantConfigError(f"{field}: duplicate name(s) {dup}")
+    return names
+
+
+def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
+    _check_keys("linear", cfg, _LINEAR_KEYS)
+    A, B = _model(cfg)
+    n, m = B.shape
+    dt = cfg.get("dt", 1.0)
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"plant.dt must be the sample period in seconds (> 0), got {dt!r}") from None
+    if not math.isfinite(dt) or dt <= 0:
+        raise PlantConfigError(f"plant.dt must be the sample period in seconds (> 0), got {dt!r}")
+    u_min = _limit("plant.u_min", cfg.get("u_min"), m, -math.inf)
+    u_max = _limit("plant.u_max", cfg.get("u_max"), m, math.inf)
+    if np.any(u_min > u_max):
+        raise PlantConfigError(f"plant.u_min must be <= plant.u_max, got {u_min.tolist()} > {u_max.tolist()}")
+    x0 = cfg.get("x0")
+    if x0 is not None:
+        try:
+            x0 = np.asarray(x0, dtype=float)
+        except (TypeError, ValueError):
+            raise PlantConfigError(f"plant.x0 must be {n} numbers (one per state), got {x0!r}") from None
+        if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+            raise PlantConfigError(f"plant.x0 must be {n} finite numbers (one per state), got {x0.tolist()}")
+    return LinearPlant(
+        A, B,
+        noise_std=_noise_std(cfg.get("noise_std", 0.0)),
+        dt=dt,
+        x0=x0,
+        u_min=u_min,
+        u_max=u_max,
+        state_names=_names("plant.state_names", cfg.get("state_names"), n, "state"),
+        control_names=_names("plant.control_names", cfg.get("control_names"), m, "input"),
+        seed=seed,
+    )

@@ -1,0 +1,288 @@
+"""Configuration of a :class:`~input_design_ros.plants.jsbsim_plant.JSBSimPlant`: fields and validation.
+
+:class:`JSBSimPlantConfig` is what a user writes (a dataclass, or a mapping with its fields, e.g.
+parsed YAML); :func:`resolve_config` merges it with the aircraft's defaults
+(:data:`~input_design_ros.plants.aircraft.AIRCRAFT_DEFAULTS`), converts it to the units JSBSim
+wants (ft, ft/s) and checks it, raising :class:`JSBSimConfigError` with the field and the fix.
+Nothing here needs the jsbsim package.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .aircraft import (
+    AIRCRAFT_DEFAULTS,
+    CONTROL_CATALOGUE,
+    FT,
+    STATE_CATALOGUE,
+    ControlSpec,
+    StateSpec,
+)
+from .base import PlantConfigError
+
+
+class JSBSimConfigError(PlantConfigError):
+    """A JSBSim plant config that cannot work; the message names the field and the fix."""
+
+
+TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
+
+
+@dataclass
+class JSBSimPlantConfig:
+    """Everything a :class:`~input_design_ros.plants.jsbsim_plant.JSBSimPlant` needs.
+
+    ``None`` means "the aircraft's default".
+
+    Units are SI except where the name says otherwise.  ``states`` entries are catalogue
+    names (``'vt'``, ``'alpha'``, ... see :data:`aircraft.STATE_CATALOGUE`) or
+    ``(name, jsbsim_property, scale_to_SI)`` triples; ``controls`` entries are catalogue
+    names or ``(name, jsbsim_property)`` / ``(name, property, lo, hi)`` tuples.
+    ``u_min`` / ``u_max`` are deviation-from-trim limits in normalised command units
+    (``u_min`` defaults to ``-u_max``).  ``turbulence``: ``{'type': 'none'|'milspec'|'tustin',
+    'windspeed_20ft_mps': float, 'severity': int 0-7}``.  ``measurement_noise_std``: a scalar
+    or one standard deviation per state (SI), added to every returned state.
+    ``fcs_overrides``: JSBSim properties set before trimming (the F-16 default bypasses the
+    fly-by-wire).  ``truth_ignore``: ``FGLinearization`` states the truth may treat as frozen
+    at trim (e.g. ``['Alt']`` for a plant that does not report altitude).
+    """
+
+    aircraft: str = "c172p"
+    altitude_m: float | None = None
+    altitude_ft: float | None = None
+    airspeed_mps: float | None = None
+    heading_rad: float = 0.0
+    design_rate_hz: float | None = None
+    integration_rate_hz: float | None = None
+    states: Sequence[Any] | None = None
+    controls: Sequence[Any] | None = None
+    u_min: Sequence[float] | None = None
+    u_max: Sequence[float] | None = None
+    turbulence: Mapping[str, Any] | None = None
+    measurement_noise_std: float | Sequence[float] | None = None
+    seed: int = 0
+    fcs_overrides: Mapping[str, float] | None = None
+    fuel_freeze: bool = True
+    compute_truth: bool = True
+    truth_ignore: Sequence[str] = ()
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> JSBSimPlantConfig:
+        """Build from a dict (e.g. parsed YAML); unknown keys are an error naming them."""
+        if isinstance(mapping, cls):
+            return mapping
+        if not isinstance(mapping, Mapping):
+            raise JSBSimConfigError(
+                f"JSBSim plant config must be a mapping or JSBSimPlantConfig, got {type(mapping).__name__}"
+            )
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(mapping) - known)
+        if unknown:
+            raise JSBSimConfigError(
+                f"unknown JSBSim plant config key(s) {unknown}; known keys: {sorted(known)}"
+            )
+        return cls(**dict(mapping))
+
+
+@dataclass(frozen=True)
+class _Resolved:
+    model: str
+    altitude_ft: float
+    airspeed_fps: float
+    heading_rad: float
+    dt: float
+    dt_int: float
+    substeps: int
+    states: tuple[StateSpec, ...]
+    controls: tuple[ControlSpec, ...]
+    u_min_cfg: np.ndarray
+    u_max_cfg: np.ndarray
+    noise_std: np.ndarray
+    turbulence: tuple[int, float, int]  # (turb-type, windspeed fps, severity)
+    fcs_overrides: tuple[tuple[str, float], ...]
+    fuel_freeze: bool
+    truth_ignore: tuple[str, ...]
+
+
+# JSBSim wraps these to [0, 2 pi) (or [0, 360) deg); a state reading one is unwrapped by the plant.
+_WRAPPED_PROPS = {"attitude/psi-rad", "attitude/heading-true-rad", "attitude/psi-deg"}
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise JSBSimConfigError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise JSBSimConfigError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def _state_spec(entry: Any, index: int) -> StateSpec:
+    if isinstance(entry, StateSpec):
+        return entry
+    if isinstance(entry, str):
+        if entry not in STATE_CATALOGUE:
+            raise JSBSimConfigError(
+                f"states[{index}]: unknown state name {entry!r}; use one of "
+                f"{sorted(STATE_CATALOGUE)} or a (name, jsbsim_property, scale_to_SI) triple"
+            )
+        return STATE_CATALOGUE[entry]
+    if isinstance(entry, Mapping):
+        entry = (entry.get("name"), entry.get("property"), entry.get("scale", 1.0))
+    if isinstance(entry, (list, tuple)) and len(entry) in (2, 3):
+        name, prop = str(entry[0]), str(entry[1])
+        scale = float(entry[2]) if len(entry) == 3 else 1.0
+        known = STATE_CATALOGUE.get(name)
+        wrap = prop in _WRAPPED_PROPS
+        typical = known.typical_deviation if known is not None and known.prop == prop else None
+        return StateSpec(name, prop, scale, wrap=wrap, typical_deviation=typical)
+    raise JSBSimConfigError(
+        f"states[{index}] must be a state name or (name, jsbsim_property, scale_to_SI), got {entry!r}"
+    )
+
+
+def _control_spec(entry: Any, index: int) -> ControlSpec:
+    if isinstance(entry, ControlSpec):
+        return entry
+    if isinstance(entry, str):
+        if entry not in CONTROL_CATALOGUE:
+            raise JSBSimConfigError(
+                f"controls[{index}]: unknown control name {entry!r}; use one of "
+                f"{sorted(CONTROL_CATALOGUE)} or a (name, jsbsim_property) pair"
+            )
+        return CONTROL_CATALOGUE[entry]
+    if isinstance(entry, Mapping):
+        entry = tuple(entry.get(k) for k in ("name", "property", "lo", "hi") if entry.get(k) is not None)
+    if isinstance(entry, (list, tuple)) and len(entry) in (2, 4):
+        name, prop = str(entry[0]), str(entry[1])
+        if len(entry) == 4:
+            lo, hi = float(entry[2]), float(entry[3])
+        else:
+            lo, hi = (0.0, 1.0) if "throttle" in prop or "mixture" in prop else (-1.0, 1.0)
+        if not lo < hi:
+            raise JSBSimConfigError(f"controls[{index}] ({name}): physical range [{lo}, {hi}] is empty")
+        return ControlSpec(name, prop, lo, hi)
+    raise JSBSimConfigError(
+        f"controls[{index}] must be a control name, (name, property) or (name, property, lo, hi), got {entry!r}"
+    )
+
+
+def _vector(name: str, value: Any, size: int, default: float | None = None) -> np.ndarray:
+    if value is None:
+        if default is None:
+            raise JSBSimConfigError(f"{name} is required")
+        return np.full(size, float(default))
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        per = "state" if "noise" in name else "control"
+        raise JSBSimConfigError(f"{name} must have {size} entries (one per {per}), got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise JSBSimConfigError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
+    """Merge a config with its aircraft's defaults and validate it (errors name the field)."""
+    if config.aircraft not in AIRCRAFT_DEFAULTS:
+        raise JSBSimConfigError(
+            f"aircraft: {config.aircraft!r} has no defaults here; choose one of {sorted(AIRCRAFT_DEFAULTS)}"
+        )
+    d = AIRCRAFT_DEFAULTS[config.aircraft]
+
+    if config.altitude_m is not None and config.altitude_ft is not None:
+        raise JSBSimConfigError("give altitude_m or altitude_ft, not both")
+    if config.altitude_ft is not None:
+        altitude_ft = _positive("altitude_ft", config.altitude_ft)
+    else:
+        altitude_ft = _positive("altitude_m", d.altitude_m if config.altitude_m is None else config.altitude_m) / FT
+    airspeed = d.airspeed_mps if config.airspeed_mps is None else config.airspeed_mps
+    airspeed_fps = _positive("airspeed_mps", airspeed) / FT
+
+    design = _positive("design_rate_hz", d.design_rate_hz if config.design_rate_hz is None else config.design_rate_hz)
+    integ = _positive(
+        "integration_rate_hz",
+        d.integration_rate_hz if config.integration_rate_hz is None else config.integration_rate_hz,
+    )
+    ratio = integ / design
+    substeps = int(round(ratio))
+    if substeps < 1 or abs(ratio - substeps) > 1e-9 * ratio:
+        raise JSBSimConfigError(
+            f"integration_rate_hz ({integ:g}) must be an integer multiple of design_rate_hz ({design:g}); "
+            f"the ratio is {ratio:g} - e.g. design {design:g} Hz with integration "
+            f"{max(1, math.ceil(ratio)) * design:g} Hz"
+        )
+
+    states = tuple(_state_spec(e, i) for i, e in enumerate(d.states if config.states is None else config.states))
+    control_entries = d.controls if config.controls is None else config.controls
+    controls = tuple(_control_spec(e, i) for i, e in enumerate(control_entries))
+    for kind, specs in (("states", states), ("controls", controls)):
+        names = [s.name for s in specs]
+        if not names:
+            raise JSBSimConfigError(f"{kind} must not be empty")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise JSBSimConfigError(f"{kind}: duplicate name(s) {dup}")
+    m, n = len(controls), len(states)
+
+    if config.u_max is None and config.controls is not None:
+        by_name = dict(zip(d.controls, d.u_max))
+        missing = [c.name for c in controls if c.name not in by_name]
+        if missing:
+            raise JSBSimConfigError(f"u_max is required for control(s) {missing} (no default for them)")
+        u_max = np.array([by_name[c.name] for c in controls])
+    else:
+        u_max = _vector("u_max", d.u_max if config.u_max is None else config.u_max, m)
+    u_min = -u_max if config.u_min is None else _vector("u_min", config.u_min, m)
+    if np.any(u_min > 0) or np.any(u_max < 0):
+        raise JSBSimConfigError(
+            f"u_min <= 0 <= u_max is required (limits are deviations from trim), "
+            f"got u_min={u_min.tolist()}, u_max={u_max.tolist()}"
+        )
+
+    noise = _vector("measurement_noise_std", config.measurement_noise_std, n, default=0.0)
+    if np.any(noise < 0):
+        raise JSBSimConfigError(f"measurement_noise_std must be >= 0, got {noise.tolist()}")
+
+    turb = dict(config.turbulence or {})
+    unknown = sorted(set(turb) - {"type", "windspeed_20ft_mps", "severity"})
+    if unknown:
+        raise JSBSimConfigError(f"turbulence: unknown key(s) {unknown}; use type, windspeed_20ft_mps, severity")
+    ttype = str(turb.get("type", "none"))
+    if ttype not in TURBULENCE_TYPES:
+        raise JSBSimConfigError(f"turbulence.type: {ttype!r} is not one of {sorted(TURBULENCE_TYPES)}")
+    wind = float(turb.get("windspeed_20ft_mps", 0.0))
+    severity = int(turb.get("severity", 0))
+    if ttype != "none" and not (0 <= severity <= 7):
+        raise JSBSimConfigError(f"turbulence.severity must be 0..7 (MIL-F-8785C), got {severity}")
+    if wind < 0:
+        raise JSBSimConfigError(f"turbulence.windspeed_20ft_mps must be >= 0, got {wind}")
+
+    overrides = dict(d.fcs_overrides if config.fcs_overrides is None else config.fcs_overrides)
+    return _Resolved(
+        model=d.model,
+        altitude_ft=altitude_ft,
+        airspeed_fps=airspeed_fps,
+        heading_rad=float(config.heading_rad),
+        dt=1.0 / design,
+        dt_int=1.0 / integ,
+        substeps=substeps,
+        states=states,
+        controls=controls,
+        u_min_cfg=u_min,
+        u_max_cfg=u_max,
+        noise_std=noise,
+        turbulence=(TURBULENCE_TYPES[ttype], wind / FT, severity),
+        fcs_overrides=tuple((str(k), float(v)) for k, v in overrides.items()),
+        fuel_freeze=bool(config.fuel_freeze),
+        truth_ignore=tuple(str(s) for s in config.truth_ignore),
+    )
