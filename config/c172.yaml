@@ -7,8 +7,8 @@
       aircraft: c172p          # 1200 m, 55 m/s; states vt alpha beta phi theta p q r h (SI)
       design_rate_hz: 10.0
       integration_rate_hz: 120.0
-    experiment:
-      initial_seconds: 50.0
+    initial_flight:
+      seconds: 50.0
       excitation: 0.5
     horizon_steps: 50
     f_max_hz: 1.5

@@ -6,8 +6,8 @@
     plant:
       kind: example
       noise_std: 0.01
-    experiment:
-      initial_seconds: 6.0
+    initial_flight:
+      seconds: 6.0
       excitation: 0.3
     horizon_steps: 30
     u_min: [-1.0, -1.0]
@@ -15,3 +15,4 @@
     f_max_hz: 1.0          # delta_max = mean step of a full-amplitude 1 Hz sine at 10 Hz
     method: sdp
     seed: 0
+    min_samples: 60        # the nodes' first fit after the 6 s initial flight (10 Hz)

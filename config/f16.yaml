@@ -7,8 +7,8 @@
       aircraft: f16            # 3000 m, 150 m/s; states vt alpha beta phi theta p q r h (SI)
       design_rate_hz: 15.0
       integration_rate_hz: 120.0
-    experiment:
-      initial_seconds: 250.0   # flown under an LQR stabiliser with held random excitation
+    initial_flight:
+      seconds: 250.0   # flown under an LQR stabiliser with held random excitation
       excitation: 0.5          # share of each input's limit
     horizon_steps: 105
     f_max_hz: 1.7              # delta_max = 0.444 x amplitude per step (the reference's rule)

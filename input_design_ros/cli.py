@@ -9,10 +9,11 @@ import warnings
 
 import numpy as np
 
-from .config import ConfigError, load_params, method_param, plan_settings
+from .config import ConfigError, load_params, method_param, plan_settings, session_settings
 from .data_io import load_dataset
-from .design.planner import METHODS, plan_inputs
-from .identification import DataError, Scaling, SufficientStats, identify
+from .design.planner import METHODS
+from .identification import DataError
+from .session import IdentificationSession
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -26,22 +27,29 @@ def _matrix(M: np.ndarray, rows: list[str], cols: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _session(data, params: dict, center: str | None = None) -> IdentificationSession:
+    """The one session over a data set: scaling from all of it, the file's parameters."""
+    params = dict(params)
+    params.update(state_names=data.state_names, control_names=data.control_names,
+                  dt=data.dt if data.dt is not None else params.get("dt") or 1.0)
+    if center is not None:
+        params["scaling.offset"] = center
+    return IdentificationSession.from_data(data.X, data.U, session_settings(params), Xnext=data.Xnext)
+
+
 def cmd_identify(args) -> int:
     data = load_dataset(args.file, _names(args.states), _names(args.controls))
-    fit, _, scaling = identify(data.X, data.U, data.state_names, data.control_names,
-                               center=args.center)
-    out = fit.summary()
-    out["scaling"] = scaling.to_dict()
-    out["units"] = ("A, B in data units on deviations from scaling offsets; sigma2, "
-                    "trace_gamma, rmse in normalised units (each signal / its range)")
+    params = load_params(args.config, node=args.node) if args.config else {}
+    est = _session(data, params, args.center).estimate()
+    out = est.summary()
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{data.X.shape[0]} states, {data.U.shape[0]} inputs, {fit.samples:.0f} samples")
-    print("A =\n" + _matrix(fit.A, data.state_names, data.state_names))
-    print("B =\n" + _matrix(fit.B, data.state_names, data.control_names))
-    print(f"sigma2 = {fit.sigma2:.4g}   tr Gamma = {fit.trace_gamma:.4g}   "
-          f"tr Cov = {fit.trace_cov:.4g}   RMSE = {fit.rmse:.4g}  (normalised units)")
+    print(f"{data.X.shape[0]} states, {data.U.shape[0]} inputs, {est.samples:.0f} samples")
+    print("A =\n" + _matrix(est.A, data.state_names, data.state_names))
+    print("B =\n" + _matrix(est.B, data.state_names, data.control_names))
+    print(f"sigma2 = {est.sigma2:.4g}   tr Gamma = {est.trace_gamma:.4g}   "
+          f"tr Cov = {est.trace_cov:.4g}   RMSE = {est.rmse:.4g}  (normalised units)")
     return 0
 
 
@@ -50,20 +58,17 @@ def cmd_plan(args) -> int:
     params = load_params(args.config, node=args.node)
     settings = plan_settings(params, data.state_names, data.control_names, dt=data.dt)
     method = method_param(params, args.method)
-    scaling = Scaling.from_data(data.X, data.U, center=params.get("center", "none"))
-    stats = SufficientStats.from_data(scaling.x(data.X), scaling.u(data.U),
-                                      state_names=data.state_names,
-                                      control_names=data.control_names)
-    fit = stats.fit()
-    plan = plan_inputs(method, fit, stats.ZZ, scaling, data.X[:, -1], data.U[:, -1], settings)
+    session = _session(data, params)
+    est = session.estimate()
+    plan = session.plan(method, settings, data.last_state, data.U[:, -1])
     out = plan.to_dict()
     out.update(state_names=data.state_names, control_names=data.control_names,
-               dt=settings.dt, current_objective=fit.trace_gamma)
+               dt=settings.dt, current_objective=est.trace_gamma)
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"method {plan.method}: {plan.status}{' - ' + plan.message if plan.message else ''}")
-    print(f"tr Gamma {fit.trace_gamma:.4g} now -> {plan.objective:.4g} predicted after "
+    print(f"tr Gamma {est.trace_gamma:.4g} now -> {plan.objective:.4g} predicted after "
           f"{settings.horizon_steps} steps ({plan.iterations} iterations, {plan.solve_time_s:.3f} s)")
     print("planned inputs (first rows):\n" + _matrix(plan.u[:10], [f"t+{i}" for i in range(10)],
                                                      data.control_names))
@@ -95,8 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("identify", help="least-squares model and covariance from data")
     data_args(p)
-    p.add_argument("--center", choices=("none", "mean"), default="none",
-                   help="subtract each signal's mean first (data around a non-zero equilibrium)")
+    p.add_argument("--center", choices=("none", "mean", "trim", "auto"), default=None,
+                   help="identify deviations from: none, each signal's mean (data around a non-zero "
+                        "equilibrium), the config's x_trim/u_trim; default: the config's scaling.offset "
+                        "(auto: trim when x_trim is known, else none)")
+    p.add_argument("--config", help="ROS 2 parameters YAML (names, trim, scaling)")
+    p.add_argument("--node", default="identifier", help="node whose parameters to read (default identifier)")
     p.set_defaults(func=cmd_identify)
 
     p = sub.add_parser("plan", help="design the next informative inputs from data")

@@ -1,17 +1,18 @@
 """The one config schema: a ROS 2 parameters file that the nodes read with ``--params-file``
-and the CLI reads with ``--config``.
+and the CLI reads with ``--config``, validated against :mod:`input_design_ros.parameters`.
 
 A file holds sections per node (``planner:``, ``/ns/identifier:``) or for every node
 (``/**:``), each with ``ros__parameters``.  Sections are merged like ROS does: wildcards first,
 then the node's own section.  Nested keys flatten to dotted names (``plant.aircraft``).
-Every value is validated here with one clear message naming the field.
+Every value is validated here with one clear message naming the field; the nodes call the same
+functions on the values ROS hands them, so a file means the same thing on every path.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,24 @@ import yaml
 
 from .design.baselines import delta_max_from_frequency
 from .design.planner import METHODS, PlanSettings
+from .parameters import (
+    BOOL,
+    BY_NAME,
+    DOUBLE,
+    DOUBLES,
+    INTEGER,
+    OPEN_SECTIONS,
+    STRING,
+    STRINGS,
+    default,
+    params_for,
+    unknown_keys,
+)
+from .session import SessionSettings
+
+# What a planner or identifier must know of the vehicle; the bridge publishes exactly these keys
+# (plants.factory.plant_info) and a params file may give any of them instead.
+PLANT_INFO_KEYS = ("state_names", "control_names", "dt", "x_trim", "u_trim", "u_min", "u_max")
 
 
 class ConfigError(ValueError):
@@ -41,7 +60,11 @@ def _flatten(prefix: str, value: Any, out: dict) -> None:
 
 
 def load_params(path: str | Path, node: str = "planner", namespace: str = "") -> dict[str, Any]:
-    """Parameters for ``node`` from a ROS 2 params file, wildcard sections merged first."""
+    """Parameters for ``node`` from a ROS 2 params file, wildcard sections merged first.
+
+    Keys no node knows are an error (with the nearest known name): ROS itself would ignore a
+    misspelt ``u_mx`` silently.
+    """
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -66,41 +89,113 @@ def load_params(path: str | Path, node: str = "planner", namespace: str = "") ->
         if not isinstance(section, dict) or "ros__parameters" not in section:
             raise ConfigError(f"config {path}: section '{key}' needs a 'ros__parameters:' mapping")
         _flatten("", section["ros__parameters"] or {}, params)
+    bad = unknown_keys(params)
+    if bad:
+        raise ConfigError(f"config {path}: {'; '.join(bad)}")
     return params
 
 
-def _vector(params: dict, name: str, size: int, default=None, allow_inf: bool = False,
-            positive: bool = False) -> np.ndarray | None:
-    value = params.get(name, default)
+def coerce(name: str, value: Any) -> Any:
+    """``value`` as the table's kind for ``name`` (ints taken as doubles, one number as a list);
+    :class:`ConfigError` naming the field otherwise.  Open-section keys pass unchanged."""
+    param = BY_NAME.get(name)
+    if param is None or value is None:
+        return value
+    kind = param.kind
+    try:
+        if kind == DOUBLE:
+            if isinstance(value, bool):
+                raise TypeError
+            out: Any = float(value)
+            if not math.isfinite(out):
+                raise ConfigError(f"{name} must be finite, got {value!r}")
+        elif kind == INTEGER:
+            if isinstance(value, bool) or float(value) != int(float(value)):
+                raise TypeError
+            out = int(float(value))
+        elif kind == BOOL:
+            if not isinstance(value, bool):
+                raise TypeError
+            out = value
+        elif kind == STRING:
+            if not isinstance(value, str):
+                raise TypeError
+            out = value
+        elif kind == DOUBLES:
+            # One number stands for every signal and stays a number: a one-element list for
+            # two signals is a mistake _vector reports.
+            scalar = not isinstance(value, (list, tuple, np.ndarray))
+            items = [value] if scalar else list(value)
+            if any(isinstance(v, bool) for v in items):
+                raise TypeError
+            out = [float(v) for v in items]
+            if any(math.isnan(v) for v in out):
+                raise ConfigError(f"{name} must not hold NaN, got {value!r}")
+            out = out[0] if scalar else out
+        elif kind == STRINGS:
+            items = value if isinstance(value, (list, tuple)) else [value]
+            if not all(isinstance(v, str) for v in items):
+                raise TypeError
+            out = list(items)
+        else:  # pragma: no cover - the table only uses the kinds above
+            raise AssertionError(kind)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be {_kind_text(kind)}, got {value!r}") from None
+    if param.choices and out not in param.choices:
+        raise ConfigError(f"{name} must be one of {', '.join(param.choices)}, got {out!r}")
+    numbers = (out if isinstance(out, list) else [out]) if kind in (DOUBLE, INTEGER, DOUBLES) else []
+    for v in numbers:
+        if param.minimum is not None and v < param.minimum:
+            raise ConfigError(f"{name} must be >= {param.minimum:g}, got {v:g}")
+        if param.maximum is not None and v > param.maximum:
+            raise ConfigError(f"{name} must be <= {param.maximum:g}, got {v:g}")
+    return out
+
+
+def _kind_text(kind: str) -> str:
+    return {DOUBLE: "a number", INTEGER: "an integer", BOOL: "true or false", STRING: "a string",
+            DOUBLES: "a list of numbers", STRINGS: "a list of names"}[kind]
+
+
+def resolve(params: Mapping[str, Any], node: str) -> dict[str, Any]:
+    """``params`` validated for ``node``: every row the node reads, coerced, defaults filled in
+    (None where the table has no default); open-section keys (``plant.*``) passed through."""
+    out = {k: v for k, v in params.items() if k.startswith(OPEN_SECTIONS)}
+    for p in params_for(node):
+        out[p.name] = coerce(p.name, params.get(p.name, default(p.name)))
+    return out
+
+
+def with_plant_info(params: Mapping[str, Any], info: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``params`` with what the vehicle reports (names, dt, trim, limits) filling what the file
+    leaves out; a value in the file always wins."""
+    out = dict(params)
+    for key in PLANT_INFO_KEYS:
+        if out.get(key) is None and info is not None and info.get(key) is not None:
+            out[key] = coerce(key, info[key])
+    return out
+
+
+def missing_plant_info(params: Mapping[str, Any], keys: Sequence[str] = ("state_names", "control_names", "dt")):
+    """The keys among ``keys`` that neither the file nor the vehicle has given yet."""
+    return [k for k in keys if params.get(k) in (None, [])]
+
+
+def _get(params: Mapping[str, Any], name: str):
+    value = params.get(name)
+    return coerce(name, default(name) if value is None else value)
+
+
+def _vector(params: Mapping[str, Any], name: str, size: int, allow_inf: bool = False) -> np.ndarray | None:
+    value = _get(params, name)
     if value is None:
         return None
-    arr = np.asarray(value if isinstance(value, (list, tuple)) else [value] * size, dtype=object)
-    try:
-        arr = arr.astype(float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name} must be numbers, got {value!r}") from exc
+    arr = np.full(size, float(value)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
     if arr.size != size:
         raise ConfigError(f"{name} has {arr.size} values but there are {size} signals")
-    if np.any(np.isnan(arr)) or (not allow_inf and np.any(np.isinf(arr))):
-        raise ConfigError(f"{name} must be finite numbers{' (or .inf)' if allow_inf else ''}, got {value!r}")
-    if positive and np.any(arr <= 0):
-        raise ConfigError(f"{name} must be positive, got {value!r}")
+    if not allow_inf and np.any(np.isinf(arr)):
+        raise ConfigError(f"{name} must be finite numbers, got {value!r}")
     return arr
-
-
-def _number(params: dict, name: str, default, kind=float, minimum=None, maximum=None):
-    value = params.get(name, default)
-    try:
-        value = kind(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name} must be a {kind.__name__}, got {value!r}") from exc
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {value}")
-    if maximum is not None and value > maximum:
-        raise ConfigError(f"{name} must be <= {maximum}, got {value}")
-    return value
 
 
 def _indices(names: Sequence[str], wanted: Sequence[str], field: str) -> tuple[int, ...]:
@@ -112,61 +207,64 @@ def _indices(names: Sequence[str], wanted: Sequence[str], field: str) -> tuple[i
     return tuple(out)
 
 
-def plan_settings(params: dict, state_names: Sequence[str], control_names: Sequence[str],
-                  dt: float | None = None) -> PlanSettings:
-    """Validated :class:`PlanSettings` for these signals from flat ``params``."""
-    n, m = len(state_names), len(control_names)
-    dt = _number(params, "dt", dt, float, minimum=1e-9) if params.get("dt", dt) is not None else None
-    if dt is None:
-        raise ConfigError("dt (sample period in seconds) is required")
-    for required in ("horizon_steps", "u_min", "u_max"):
-        if required not in params:
-            raise ConfigError(f"{required} is required (see config/example_planner.yaml)")
-    H = _number(params, "horizon_steps", None, int, minimum=2)
+def _input_limits(params: Mapping[str, Any], control_names: Sequence[str], dt: float):
+    """(u_min, u_max, delta_max or None) (m,) as configured (relative to trim if so said)."""
+    m = len(control_names)
     u_min = _vector(params, "u_min", m)
     u_max = _vector(params, "u_max", m)
     if np.any(u_min > u_max):
         bad = [control_names[j] for j in np.flatnonzero(u_min > u_max)]
         raise ConfigError(f"u_min > u_max for {', '.join(bad)}")
-    f_max = params.get("f_max_hz")
-    f_max = None if f_max is None else _number(params, "f_max_hz", None, float, minimum=1e-9)
-    f_min = params.get("f_min_hz")
-    f_min = None if f_min is None else _number(params, "f_min_hz", None, float, minimum=0.0)
-    if "delta_max" in params:
+    f_max = _get(params, "f_max_hz")
+    delta = None
+    if params.get("delta_max") is not None:
         delta = _vector(params, "delta_max", m)
         if np.any(delta < 0):
             raise ConfigError(f"delta_max must be >= 0 (0 holds that input), got {params['delta_max']!r}")
     elif f_max is not None:
         # The reference's rule: the mean step of a full-amplitude sine at f_max.
         delta = np.atleast_1d(delta_max_from_frequency(0.5 * (u_max - u_min), f_max, dt))
-    else:
+    return u_min, u_max, delta
+
+
+def command_limits(params: Mapping[str, Any], control_names: Sequence[str], dt: float):
+    """The absolute command box lo, hi (m,) and slew limit (m,) (None: not configured) that a
+    vehicle checks every received command against - the planner's own limits."""
+    u_min, u_max, delta = _input_limits(params, control_names, dt)
+    if _get(params, "u_bounds") == "relative_to_trim":
+        trim = _vector(params, "u_trim", len(control_names))
+        u_min, u_max = (u_min, u_max) if trim is None else (u_min + trim, u_max + trim)
+    return u_min, u_max, delta
+
+
+def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control_names: Sequence[str],
+                  dt: float | None = None) -> PlanSettings:
+    """Validated :class:`PlanSettings` for these signals from flat ``params`` (data units)."""
+    n, m = len(state_names), len(control_names)
+    dt = _get(params, "dt") if params.get("dt") is not None else (None if dt is None else coerce("dt", dt))
+    if dt is None:
+        raise ConfigError("dt (sample period in seconds) is required")
+    for required in ("horizon_steps", "u_min", "u_max"):
+        if params.get(required) is None:
+            raise ConfigError(f"{required} is required (see config/example_planner.yaml)")
+    H = _get(params, "horizon_steps")
+    u_min, u_max, delta = _input_limits(params, control_names, dt)
+    if delta is None:
         raise ConfigError("give delta_max (per control) or f_max_hz to derive it")
-    relative = params.get("u_bounds", "absolute")
-    if relative not in ("absolute", "relative_to_trim"):
-        raise ConfigError(f"u_bounds must be 'absolute' or 'relative_to_trim', got {relative!r}")
-    trim_names = list(params.get("trim_return", []) or [])
-    trim_idx = _indices(state_names, trim_names, "trim_return")
-    tol = params.get("trim_return_tol", 0.0)
-    tol = _vector({"t": tol}, "t", len(trim_idx)) if trim_idx else 0.0
+    f_max = _get(params, "f_max_hz")
+    trim_idx = _indices(state_names, _get(params, "trim_return") or [], "trim_return")
+    tol = _vector(params, "trim_return_tol", len(trim_idx)) if trim_idx else 0.0
     if trim_idx and np.any(tol < 0):
         raise ConfigError("trim_return_tol must be >= 0")
-    sdp_init = params.get("sdp_init", "fw")
-    if sdp_init not in ("best", "sinusoid", "fw"):
-        raise ConfigError(f"sdp_init must be 'best', 'sinusoid' or 'fw', got {sdp_init!r}")
-    starts = tuple(params.get("starts", ("prbs", "random")) or ())
-    unknown = [s for s in starts if s not in ("multisine", "random", "prbs")]
+    unknown = [s for s in _get(params, "starts") if s not in ("multisine", "random", "prbs")]
     if unknown:
         raise ConfigError(f"starts: unknown baseline(s) {', '.join(unknown)}; use multisine, random, prbs")
-    iters = params.get("ccp_max_iters")
     x_trim = _vector(params, "x_trim", n)
     x_min = _vector(params, "x_min", n, allow_inf=True)
     x_max = _vector(params, "x_max", n, allow_inf=True)
-    x_rel = params.get("x_bounds", "absolute")
-    if x_rel not in ("absolute", "relative_to_trim"):
-        raise ConfigError(f"x_bounds must be 'absolute' or 'relative_to_trim', got {x_rel!r}")
-    if x_rel == "relative_to_trim":
+    if _get(params, "x_bounds") == "relative_to_trim":
         if x_trim is None:
-            raise ConfigError("x_bounds: relative_to_trim needs x_trim (or a plant that trims)")
+            raise ConfigError("x_bounds: relative_to_trim needs x_trim (from the file or the vehicle)")
         x_min = None if x_min is None else x_trim + x_min
         x_max = None if x_max is None else x_trim + x_max
     if x_min is not None and x_max is not None and np.any(x_min > x_max):
@@ -174,20 +272,40 @@ def plan_settings(params: dict, state_names: Sequence[str], control_names: Seque
         raise ConfigError(f"x_min > x_max for {', '.join(bad)}")
     return PlanSettings(
         horizon_steps=H, u_min=u_min, u_max=u_max, delta_max=delta, dt=dt,
-        u_trim=_vector(params, "u_trim", m), u_bounds_relative=relative == "relative_to_trim",
-        x_min=x_min, x_max=x_max, x_trim=x_trim,
-        beta=_number(params, "beta", 1.96, float, minimum=0.0),
+        u_trim=_vector(params, "u_trim", m), u_bounds_relative=_get(params, "u_bounds") == "relative_to_trim",
+        x_min=x_min, x_max=x_max, x_trim=x_trim, beta=_get(params, "beta"),
         trim_return=trim_idx, trim_return_tol=tol,
-        terminal_input_hold=bool(params.get("terminal_input_hold", False)),
-        ccp_max_iters=None if iters is None else _number(params, "ccp_max_iters", None, int, minimum=1),
-        ccp_tol=_number(params, "ccp_tol", 1e-3, float, minimum=0.0),
-        sdp_init=sdp_init, starts=starts, f_min=f_min, f_max=f_max,
-        seed=_number(params, "seed", 0, int, minimum=0),
+        terminal_input_hold=_get(params, "terminal_input_hold"),
+        ccp_max_iters=_get(params, "ccp_max_iters"), ccp_tol=_get(params, "ccp_tol"),
+        sdp_init=_get(params, "sdp_init"), starts=tuple(_get(params, "starts")),
+        f_min=_get(params, "f_min_hz"), f_max=f_max, seed=_get(params, "seed"),
     )
 
 
-def method_param(params: dict, override: str | None = None) -> str:
-    method = override or params.get("method", "sdp")
+def method_param(params: Mapping[str, Any], override: str | None = None) -> str:
+    method = override or _get(params, "method")
     if method not in METHODS:
         raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     return method
+
+
+def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None = None) -> SessionSettings:
+    """Validated :class:`~input_design_ros.session.SessionSettings` from flat ``params``, with
+    what the vehicle reports (``info``, e.g. the bridge's plant_info) filling the gaps."""
+    p = with_plant_info(params, info)
+    missing = missing_plant_info(p)
+    if missing:
+        raise ConfigError(f"{', '.join(missing)} unknown: give them in the params file, or run a vehicle that "
+                          f"publishes them (the bridge's aircraft/plant_info)")
+    names, controls = _get(p, "state_names"), _get(p, "control_names")
+    for key, values in (("state_names", names), ("control_names", controls)):
+        if len(set(values)) != len(values):
+            raise ConfigError(f"{key} repeats a name: {values}")
+    try:
+        return SessionSettings(
+            tuple(names), tuple(controls), _get(p, "dt"), x_trim=_vector(p, "x_trim", len(names)),
+            u_trim=_vector(p, "u_trim", len(controls)), offset=_get(p, "scaling.offset"),
+            min_samples=_get(p, "min_samples"), forgetting=_get(p, "forgetting"),
+            max_kept=_get(p, "max_kept_samples"))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

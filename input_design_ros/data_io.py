@@ -14,18 +14,26 @@ from .identification import DataError
 
 @dataclass
 class Dataset:
-    """X (n x (k+1)) consecutive states, U (m x k) inputs held between them, names, dt [s]."""
+    """Samples in data units.  Consecutive: X (n x (k+1)) states, U (m x k) inputs held between
+    them, Xnext None.  Paired (from a bag or the identifier's save, gaps allowed): X, U, Xnext
+    (n|m x k), sample t being ``(X[:, t], U[:, t]) -> Xnext[:, t]``.  Names, dt [s]."""
 
     X: np.ndarray
     U: np.ndarray
     state_names: list[str]
     control_names: list[str]
     dt: float | None = None
+    Xnext: np.ndarray | None = None
+
+    @property
+    def last_state(self) -> np.ndarray:
+        """The newest state (n,): where a plan after these data starts."""
+        return (self.X if self.Xnext is None else self.Xnext)[:, -1]
 
 
 def load_dataset(path: str | Path, states: Sequence[str] | None = None,
                  controls: Sequence[str] | None = None) -> Dataset:
-    """Load ``.npz`` (arrays X, U, optional state_names, control_names, dt) or ``.csv``.
+    """Load ``.npz`` (arrays X, U, optional Xnext, state_names, control_names, dt) or ``.csv``.
 
     CSV: one row per sample, a header naming columns; ``states``/``controls`` select columns;
     the last row's controls are unused (no next state follows them).  A ``time`` or ``t``
@@ -60,10 +68,11 @@ def _load_npz(path: Path) -> Dataset:
         cn = ([str(s) for s in data["control_names"]] if "control_names" in data.files
               else [f"u{j}" for j in range(U.shape[0])])
         dt = float(data["dt"]) if "dt" in data.files else None
+        Xn = np.atleast_2d(np.asarray(data["Xnext"], float)) if "Xnext" in data.files else None
     if len(sn) != X.shape[0] or len(cn) != U.shape[0]:
         raise DataError(f"{path.name}: {len(sn)} state names for {X.shape[0]} rows of X, "
                         f"{len(cn)} control names for {U.shape[0]} rows of U")
-    return Dataset(X, U, sn, cn, dt)
+    return Dataset(X, U, sn, cn, dt, Xn)
 
 
 def _load_csv(path: Path, states: list[str], controls: list[str]) -> Dataset:

@@ -1,8 +1,9 @@
 """Algorithm 1: identify -> plan -> fly the plan -> append the data -> replan, over any plant.
 
-The loop keeps :class:`SufficientStats` in normalised coordinates (the :class:`Scaling` is
+The loop runs one :class:`~input_design_ros.session.IdentificationSession` (the scaling is
 fixed from the initial data so objectives of different epochs and methods compare), adds every
-flown sample online, and refits after each epoch.  The same functions serve the planner node.
+flown sample online and refits after each epoch; the planner node streams the same loop
+(:mod:`input_design_ros.streaming`) over the same session.
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .design.planner import Plan, PlanSettings, plan_inputs
-from .identification import LeastSquaresFit, Scaling, SufficientStats
+from .design.planner import Plan, PlanSettings
+from .identification import LeastSquaresFit, Scaling
 from .plants.base import Plant
+from .session import IdentificationSession, SessionSettings
 
 
 @dataclass
@@ -59,8 +61,12 @@ def truth_rmse(fit_scaled: LeastSquaresFit, scaling: Scaling, truth) -> float:
     return float(np.sqrt(np.mean(err**2)))
 
 
-def start_stats(X0: np.ndarray, U0: np.ndarray, scaling: Scaling) -> SufficientStats:
-    return SufficientStats.from_data(scaling.x(X0), scaling.u(U0))
+def plant_session_settings(plant: Plant) -> SessionSettings:
+    """How the batch paths identify a simulated plant: deviations from its trim, nothing kept
+    beyond the statistics (the loop keeps the flown data itself)."""
+    return SessionSettings(tuple(plant.state_names), tuple(plant.control_names), plant.dt,
+                           x_trim=np.asarray(plant.x_trim, float), u_trim=np.asarray(plant.u_trim, float),
+                           offset="trim", max_kept=0)
 
 
 def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,30 +88,28 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
     The plant must be in the state X0[:, -1] (the caller flew the initial data on it).  The
     scaling defaults to the initial data's ranges about the plant's trim.
     """
-    if scaling is None:
-        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
-    stats = start_stats(X0, U0, scaling)
-    run = EpochRun(method, scaling)
+    session = IdentificationSession.from_data(X0, U0, plant_session_settings(plant), scaling=scaling)
+    run = EpochRun(method, session.scaling)
     Xs, Us = [np.asarray(X0, float)], [np.asarray(U0, float)]
     x, u_prev = Xs[0][:, -1], Us[0][:, -1]
-    fit = stats.fit()
-    run.records.append(EpochRecord(0, int(stats.count), stats.count * plant.dt, float("nan"),
-                                   fit.trace_gamma, fit.trace_cov, fit.rmse,
-                                   truth_rmse(fit, scaling, truth), 0.0, "initial", 0))
+    est = session.estimate()
+    run.records.append(EpochRecord(0, int(est.samples), est.samples * plant.dt, float("nan"),
+                                   est.trace_gamma, est.trace_cov, est.rmse,
+                                   truth_rmse(est.fit, est.scaling, truth), 0.0, "initial", 0))
     warm = None
     for e in range(1, epochs + 1):
         t0 = time.perf_counter()
-        plan = plan_inputs(method, fit, stats.ZZ, scaling, x, u_prev, settings, warm_start=warm)
+        plan = session.plan(method, settings, x, u_prev, warm_start=warm)
         solve = time.perf_counter() - t0
         Xf, Uf = fly(plant, plan.u)
-        stats.add_block(scaling.x(np.hstack([x[:, None], Xf[:, :-1]])), scaling.u(Uf), scaling.x(Xf))
+        session.add_block(np.hstack([x[:, None], Xf[:, :-1]]), Uf, Xf)
         Xs.append(Xf)
         Us.append(Uf)
         x, u_prev, warm = Xf[:, -1], Uf[:, -1], plan.u
-        fit = stats.fit()
-        rec = EpochRecord(e, int(stats.count), stats.count * plant.dt, plan.objective,
-                          fit.trace_gamma, fit.trace_cov, fit.rmse,
-                          truth_rmse(fit, scaling, truth), solve, plan.status, plan.iterations)
+        est = session.estimate()
+        rec = EpochRecord(e, int(est.samples), est.samples * plant.dt, plan.objective,
+                          est.trace_gamma, est.trace_cov, est.rmse,
+                          truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations)
         run.records.append(rec)
         run.plans.append(plan)
         if on_epoch is not None:

@@ -21,11 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, load_params, plan_settings
+from .config import ConfigError, load_params, plan_settings, with_plant_info
 from .design.baselines import max_step, relative_peak_factor
-from .design.planner import METHODS, PlanSettings, plan_inputs
-from .epochs import fly, run_epochs, start_stats, truth_rmse
-from .identification import DataError, Scaling
+from .design.planner import METHODS, PlanSettings
+from .epochs import fly, plant_session_settings, run_epochs, truth_rmse
+from .identification import DataError
+from .parameters import default
+from .session import IdentificationSession
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 SCENARIOS = ("f16", "c172", "example")
@@ -69,40 +71,26 @@ class Scenario:
         return {k[n:]: v for k, v in self.params.items() if k.startswith(prefix + ".")}
 
     def make_plant(self, seed: int):
-        plant_cfg = self.section("plant")
-        kind = plant_cfg.pop("kind", "jsbsim")
-        if kind == "jsbsim":
-            from .plants.jsbsim_plant import JSBSimPlant
+        """The plant ``plant.*`` describes, noise seeded by ``seed`` (see :func:`plants.factory.make_plant`)."""
+        from .plants.factory import make_plant
 
-            return JSBSimPlant(plant_cfg, seed=seed)
-        if kind == "example":
-            from .examples import example_plant
-
-            return example_plant(seed=seed, noise_std=float(plant_cfg.get("noise_std", 0.01)))
-        raise ConfigError(f"plant.kind must be 'jsbsim' or 'example', got {kind!r}")
+        return make_plant(self.section("plant"), seed)
 
     def settings(self, plant) -> PlanSettings:
-        params = dict(self.params)
-        params.setdefault("u_min", np.asarray(plant.u_min).tolist())
-        params.setdefault("u_max", np.asarray(plant.u_max).tolist())
-        params.setdefault("dt", plant.dt)
-        params.setdefault("x_trim", np.asarray(plant.x_trim).tolist())
-        return plan_settings(params, plant.state_names, plant.control_names, dt=plant.dt)
+        """The planner settings, with the plant's names, rate, trim and limits where the
+        scenario leaves them out (as a planner node gets them from the bridge)."""
+        from .plants.factory import plant_info
 
-    def experiment(self, key: str, default):
-        return self.params.get(f"experiment.{key}", default)
+        params = with_plant_info(self.params, plant_info(plant))
+        return plan_settings(params, plant.state_names, plant.control_names, dt=plant.dt)
 
     def fly_initial(self, plant, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """Initial data (X n x (k+1) absolute, U m x k applied) under the stabiliser."""
-        from .plants.stabilizer import LQRStabilizer, fly_initial_data
+        from .plants.factory import fly_initial_data, make_stabilizer
 
-        seconds = float(self.experiment("initial_seconds", 60.0))
-        share = float(self.experiment("excitation", 0.5))
-        controller = None
-        if not hasattr(plant, "linearization"):  # a linear plant needs no stabiliser
-            controller = LQRStabilizer(np.zeros((len(plant.control_names), len(plant.state_names))),
-                                       np.asarray(plant.x_trim, float))
-        return fly_initial_data(plant, seconds, share, seed, controller=controller)
+        seconds = float(self.params.get("initial_flight.seconds", default("initial_flight.seconds")))
+        share = float(self.params.get("initial_flight.excitation", default("initial_flight.excitation")))
+        return fly_initial_data(plant, seconds, share, seed, controller=make_stabilizer(plant))
 
 
 def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]) -> list[dict]:
@@ -111,6 +99,7 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
     plant = scenario.make_plant(seed)
     truth = plant.truth()
     settings = dataclasses.replace(scenario.settings(plant), seed=seed)
+    session_settings = plant_session_settings(plant)
     reference = None
     for method in methods:
         X0, U0 = scenario.fly_initial(plant, seed)
@@ -118,20 +107,21 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
             reference = (X0, U0)
         elif not (np.array_equal(X0, reference[0]) and np.array_equal(U0, reference[1])):
             raise RuntimeError("the plant did not replay the initial flight identically")
-        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
-        stats = start_stats(X0, U0, scaling)
-        fit = stats.fit()
-        plan = plan_inputs(method, fit, stats.ZZ, scaling, X0[:, -1], U0[:, -1], settings)
+        session = IdentificationSession.from_data(X0, U0, session_settings)
+        scaling, est = session.scaling, session.estimate()
+        plan = session.plan(method, settings, X0[:, -1], U0[:, -1])
         Xp, Up = fly(plant, plan.u)
         Xall = np.hstack([X0[:, -1:], Xp])
+        x_dev = scaling.x(Xall) - scaling.x(np.asarray(plant.x_trim)[:, None])
         row = {"run": run, "seed": seed, "method": method, "status": plan.status,
                "feasible": plan.feasible, "solve_time_s": plan.solve_time_s,
-               "iterations": plan.iterations, "predicted": fit.n * plan.objective,
-               "initial_objective": fit.trace_cov,
-               "initial_rmse_truth": truth_rmse(fit, scaling, truth),
-               "max_abs_state_dev": np.max(np.abs(scaling.x(Xall) - scaling.x(np.asarray(plant.x_trim)[:, None]))),
+               "iterations": plan.iterations, "predicted": est.fit.n * plan.objective,
+               "initial_objective": est.trace_cov,
+               "initial_rmse_truth": truth_rmse(est.fit, scaling, truth),
+               "max_abs_state_dev": np.max(np.abs(x_dev)),
                "plant_clamped": bool(np.any(Up != plan.u.T))}
-        row.update(_score(np.hstack([X0, Xp]), np.hstack([U0, Up]), scaling, truth, fit.sigma2))
+        row.update(_score(np.hstack([X0, Xp]), np.hstack([U0, Up]), session_settings, scaling, truth,
+                          est.sigma2))
         for j, name in enumerate(plant.control_names):
             row[f"rpf_{name}"] = float(relative_peak_factor(Up.T)[j])
             row[f"max_step_{name}"] = float(max_step(Up.T, U0[:, -1])[j])
@@ -140,16 +130,17 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
     return rows
 
 
-def _score(X, U, scaling, truth, sigma2_initial) -> dict:
+def _score(X, U, session_settings, scaling, truth, sigma2_initial) -> dict:
     """Identify from all flown data (initial + plan; x_{k+1} pairs with the plan's u_0)."""
-    stats = start_stats(X, U, scaling)
-    fit = stats.fit()
+    session = IdentificationSession.from_data(X, U, session_settings, scaling=scaling)
+    est = session.estimate()
+    ZZ = session.snapshot().stats.ZZ
     return {
-        "objective": fit.trace_cov,
-        "objective_common_sigma": fit.n * sigma2_initial * float(np.trace(np.linalg.inv(stats.ZZ))),
-        "rmse": fit.rmse,
-        "rmse_truth": truth_rmse(fit, scaling, truth),
-        "sigma2": fit.sigma2,
+        "objective": est.trace_cov,
+        "objective_common_sigma": est.fit.n * sigma2_initial * float(np.trace(np.linalg.inv(ZZ))),
+        "rmse": est.rmse,
+        "rmse_truth": truth_rmse(est.fit, scaling, truth),
+        "sigma2": est.sigma2,
     }
 
 
@@ -162,8 +153,7 @@ def run_epochs_mode(scenario: Scenario, run: int, seed: int, methods: tuple[str,
     settings = dataclasses.replace(scenario.settings(plant), seed=seed)
     for method in methods:
         X0, U0 = scenario.fly_initial(plant, seed)
-        scaling = Scaling.from_data(X0, U0, x_offset=plant.x_trim, u_offset=plant.u_trim)
-        result = run_epochs(plant, X0, U0, settings, method, epochs, truth=truth, scaling=scaling)
+        result = run_epochs(plant, X0, U0, settings, method, epochs, truth=truth)
         for rec in result.records:
             rows.append({"run": run, "seed": seed, "method": method, **rec.to_dict()})
     return rows

@@ -110,11 +110,7 @@ def rank_report(
             for i in range(d)
             if diag[i] > 0.0 and var[i] <= 1e-12 * mean[i] ** 2
         ]
-    # Scale to unit diagonal so the test is about collinearity, not units.
-    s = np.sqrt(np.where(diag > 0, diag, 1.0))
-    corr = gram / np.outer(s, s)
-    w, V = np.linalg.eigh(corr)
-    null = w < (rtol**2) * max(w[-1], 1e-300) * d
+    s, w, V, null = _null_directions(gram, rtol)
     rank = int(d - null.sum())
     if rank == d and not zero and not constant:
         return None
@@ -135,6 +131,28 @@ def rank_report(
             parts.append("linearly dependent: " + ", ".join(involved))
     parts.append("excite every input with a varying signal")
     return "; ".join(parts)
+
+
+def _null_directions(gram: np.ndarray, rtol: float = RANK_RTOL):
+    """Scale to unit diagonal (so the test is about collinearity, not units), then find the
+    eigen-directions below rtol^2 of the largest: (scale, eigenvalues, vectors, null mask)."""
+    diag = np.diag(gram)
+    s = np.sqrt(np.where(diag > 0, diag, 1.0))
+    corr = gram / np.outer(s, s)
+    w, V = np.linalg.eigh(corr)
+    null = w < (rtol**2) * max(w[-1], 1e-300) * gram.shape[0]
+    return s, w, V, null
+
+
+def numerical_rank(gram: np.ndarray, rtol: float = RANK_RTOL) -> int:
+    """Rank of ``Z Z^T`` (d x d) as the fit sees it: directions below ``rtol`` of the largest
+    singular value of the unit-diagonal Z, and identically zero signals, do not count."""
+    gram = np.asarray(gram, float)
+    if gram.size == 0:
+        return 0
+    _, _, _, null = _null_directions(gram, rtol)
+    zero = int(np.sum(np.diag(gram) <= 0.0))
+    return int(max(0, gram.shape[0] - max(int(null.sum()), zero)))
 
 
 @dataclass(frozen=True)

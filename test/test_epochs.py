@@ -20,10 +20,10 @@ def test_records_and_data_grow_consistently():
     assert [r.samples for r in res.records] == [40, 60, 80, 100]
     assert res.X.shape == (4, 101) and res.U.shape == (2, 100)
     assert np.all(np.abs(res.U[:, 40:]) <= 1.0 + 1e-12)
-    # The online statistics equal a batch fit of everything flown.
-    from input_design_ros.epochs import start_stats
+    # The online statistics equal a batch (QR) fit of everything flown.
+    from input_design_ros.identification import fit_least_squares
 
-    batch = start_stats(res.X, res.U, res.scaling).fit()
+    batch = fit_least_squares(res.scaling.x(res.X), res.scaling.u(res.U))
     assert np.isclose(batch.trace_gamma, res.records[-1].trace_gamma, rtol=1e-9)
 
 

@@ -1,0 +1,192 @@
+"""The one table of parameters: name, kind, default, range, description and the nodes that read it.
+
+Every default is written here once.  The CLI validates a ``--config`` file against this table
+(:mod:`input_design_ros.config`), and every node declares its parameters from it
+(``ParameterDescriptor`` with the description, the range and ``read_only``), so ``ros2 param
+describe`` and the README's table say the same thing as the code.  A params file may carry
+keys for several nodes in one ``/**:`` section; a key no node knows is an error with the
+nearest known name.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+PLANNER = "planner"
+IDENTIFIER = "identifier"
+BRIDGE = "sim_bridge"
+RECORDER = "recorder"
+REPLAY = "replay"
+EXPERIMENT = "experiment"  # the batch experiments' scenario keys
+NODES = (BRIDGE, IDENTIFIER, PLANNER, RECORDER, REPLAY)
+
+# Groups of readers, so each row names who reads it once.
+_SIGNALS = (IDENTIFIER, PLANNER, EXPERIMENT)
+_PLAN = (PLANNER, EXPERIMENT)
+_LIMITS = (PLANNER, BRIDGE, EXPERIMENT)
+
+DOUBLE, INTEGER, BOOL, STRING = "double", "integer", "bool", "string"
+DOUBLES, STRINGS = "double[]", "string[]"  # a double[] also takes one number for every signal
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter.  ``default`` None: no default (required, or derived as the text says)."""
+
+    name: str
+    kind: str
+    default: object
+    description: str
+    nodes: tuple[str, ...]
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+
+def _p(name, kind, default, description, nodes, **kw) -> Param:
+    return Param(name, kind, default, description, tuple(nodes), **kw)
+
+
+PARAMETERS: tuple[Param, ...] = (
+    # -- what the vehicle is (the bridge publishes these on aircraft/plant_info; a YAML value wins)
+    _p("state_names", STRINGS, None, "states to identify, by JointState name (default: the plant's)",
+       _SIGNALS, read_only=True),
+    _p("control_names", STRINGS, None, "inputs to identify and command, by name (default: the plant's)",
+       _SIGNALS, read_only=True),
+    _p("dt", DOUBLE, None, "sample period [s] of the design-rate grid (default: the plant's)",
+       _SIGNALS + (BRIDGE,), minimum=1e-6, maximum=3600.0, read_only=True),
+    _p("x_trim", DOUBLES, None, "operating point per state, data units (default: the plant's trim)",
+       _SIGNALS, read_only=True),
+    _p("u_trim", DOUBLES, None, "operating point per input, data units (default: the plant's, else 0)",
+       _SIGNALS, read_only=True),
+    _p("u_min", DOUBLES, None, "lowest command per input, data units (default: the plant's limit)", _LIMITS),
+    _p("u_max", DOUBLES, None, "highest command per input, data units (default: the plant's limit)", _LIMITS),
+    _p("u_bounds", STRING, "absolute", "u_min/u_max are absolute, or relative_to_trim (u_trim added)",
+       _LIMITS, choices=("absolute", "relative_to_trim")),
+    _p("delta_max", DOUBLES, None, "slew limit per step and input, data units; 0 holds that input "
+       "(default: derived from f_max_hz)", _LIMITS),
+    _p("f_max_hz", DOUBLE, None, "highest excitation frequency [Hz]: the multisine band's top and, "
+       "without delta_max, the slew limit (mean step of a full-amplitude sine)", _LIMITS, minimum=1e-9),
+    _p("f_min_hz", DOUBLE, None, "lowest multisine frequency [Hz] (default 1 / horizon)", _PLAN, minimum=0.0),
+    # -- identification (identifier, planner, the CLI and the bag path share one session)
+    _p("scaling.offset", STRING, "auto", "identify deviations from: trim (x_trim/u_trim), mean (of the first "
+       "min_samples), none; auto = trim when x_trim is known, else none", _SIGNALS,
+       choices=("auto", "trim", "mean", "none"), read_only=True),
+    _p("min_samples", INTEGER, 50, "pairs collected before the first fit; the scaling is frozen from them",
+       (IDENTIFIER, PLANNER), minimum=1, read_only=True),
+    _p("forgetting", DOUBLE, 1.0, "exponential forgetting per sample (1 = none)", (IDENTIFIER, PLANNER),
+       minimum=1e-6, maximum=1.0, read_only=True),
+    _p("pairing.tolerance", DOUBLE, 0.25, "stamps within this fraction of dt are on the same grid point",
+       (IDENTIFIER, PLANNER), minimum=0.01, maximum=0.49, read_only=True),
+    _p("pairing.max_pending", INTEGER, 10, "samples kept waiting for their input before they are dropped",
+       (IDENTIFIER, PLANNER), minimum=1, maximum=10000),
+    _p("max_future_s", DOUBLE, 0.5, "messages stamped further ahead of this node's clock are rejected [s]",
+       (IDENTIFIER, PLANNER, BRIDGE), minimum=0.0),
+    _p("stale_after_s", DOUBLE, 1.0, "no state for this long (wall clock) = the vehicle is silent [s]",
+       (IDENTIFIER, PLANNER), minimum=0.01),
+    _p("model_period_s", DOUBLE, 0.0, "publish input_design/model at most this often, in stamp time "
+       "(0: after every sample) [s]", (IDENTIFIER,), minimum=0.0),
+    _p("save_dir", STRING, ".", "folder for identifier/save NPZ files", (IDENTIFIER,)),
+    _p("max_kept_samples", INTEGER, 1_000_000, "paired samples kept for identifier/save (oldest dropped)",
+       (IDENTIFIER,), minimum=0),
+    # -- the design problem
+    _p("method", STRING, "auto", "planner or baseline", _PLAN,
+       choices=("sdp", "lp", "fw", "dopt", "auto", "multisine", "random", "prbs")),
+    _p("horizon_steps", INTEGER, None, "plan length H = one epoch [samples]", _PLAN, minimum=2,
+       maximum=100_000),
+    _p("x_min", DOUBLES, None, "state lower bounds, data units (.inf = none)", _PLAN),
+    _p("x_max", DOUBLES, None, "state upper bounds, data units (.inf = none)", _PLAN),
+    _p("x_bounds", STRING, "absolute", "x_min/x_max absolute, or relative_to_trim (x_trim added)", _PLAN,
+       choices=("absolute", "relative_to_trim")),
+    _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
+    _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
+    _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),
+    _p("terminal_input_hold", BOOL, False, "last planned input equals the one before", _PLAN),
+    _p("ccp_max_iters", INTEGER, None, "CCP iterations (default 10 sdp, 3 lp, 30 fw/dopt)", _PLAN, minimum=1),
+    _p("ccp_tol", DOUBLE, 1e-3, "stop when the objective improves by less than this share", _PLAN, minimum=0.0),
+    _p("sdp_init", STRING, "fw", "SDP start: fw (Frank-Wolfe first), best (of the starts), sinusoid "
+       "(the reference's)", _PLAN, choices=("fw", "best", "sinusoid")),
+    _p("starts", STRINGS, ["prbs", "random"], "cheap feasible signals every planner may start from", _PLAN),
+    _p("seed", INTEGER, 0, "seed of every random choice (plans, baselines, plant noise)",
+       _PLAN + (BRIDGE,), minimum=0),
+    # -- the planner node's epochs
+    _p("enabled", BOOL, True, "excite at start (service planner/enable switches it)", (PLANNER,)),
+    _p("max_hold_s", DOUBLE, 0.0, "hold a safe input at most this long for a late plan, then release to "
+       "the vehicle's controller (0: one epoch) [s]", (PLANNER,), minimum=0.0),
+    # -- the simulator bridge
+    _p("plant.kind", STRING, "jsbsim", "plant the bridge owns: jsbsim, linear, example", (BRIDGE, EXPERIMENT),
+       choices=("jsbsim", "linear", "example"), read_only=True),
+    _p("plant.aircraft", STRING, None, "JSBSim aircraft: c172p (the default) or f16", (BRIDGE, EXPERIMENT),
+       choices=("c172p", "f16"), read_only=True),
+    _p("mode", STRING, "real_time", "real_time: paced by a steady clock; lockstep: /clock, one sample per "
+       "command round trip (deterministic, as fast as the graph)", (BRIDGE,),
+       choices=("real_time", "lockstep"), read_only=True),
+    _p("real_time_factor", DOUBLE, 1.0, "real_time mode: simulated seconds per wall second", (BRIDGE,),
+       minimum=0.01, maximum=1000.0),
+    _p("duration_s", DOUBLE, 0.0, "stop after this much simulated time (0: run until stopped) [s]", (BRIDGE,),
+       minimum=0.0),
+    _p("watchdog_s", DOUBLE, 0.0, "commands older than this hand control to the stabiliser "
+       "(0: two samples) [s]", (BRIDGE,), minimum=0.0),
+    _p("lockstep_timeout_s", DOUBLE, 5.0, "lockstep: wall seconds to wait for a sample's command before "
+       "the hold rule applies", (BRIDGE,), minimum=0.01),
+    _p("startup_wait_s", DOUBLE, 30.0, "wall seconds to wait before the first sample for wait_for_subscribers "
+       "state subscribers and, in lockstep, a commander", (BRIDGE,), minimum=0.0, read_only=True),
+    _p("wait_for_subscribers", INTEGER, 0, "state subscribers to wait for before the first sample (e.g. "
+       "identifier, planner, recorder: 3)", (BRIDGE,), minimum=0, read_only=True),
+    _p("initial_flight.seconds", DOUBLE, 60.0, "stabilised, excited initial flight [s]", (BRIDGE, EXPERIMENT),
+       minimum=0.0),
+    _p("initial_flight.excitation", DOUBLE, 0.5, "its held random excitation, share of each input's limit",
+       (BRIDGE, EXPERIMENT), minimum=0.0, maximum=1.0),
+    _p("publish_odom", BOOL, True, "publish aircraft/odom (REP-103/105) for viewers", (BRIDGE,)),
+    # -- recorder and replay
+    _p("bag_path", STRING, "", "bag folder (recorder: must not exist; default runs/<date-time>/bag)",
+       (RECORDER, REPLAY), read_only=True),
+    _p("topics", STRINGS, [], "topics to record / replay (empty: all)", (RECORDER, REPLAY), read_only=True),
+    _p("topics_regex", STRING, "", "record topics matching this regular expression too", (RECORDER,),
+       read_only=True),
+    _p("exclude_regex", STRING, "", "never record topics matching this", (RECORDER,), read_only=True),
+    _p("discovery_period_s", DOUBLE, 0.5, "look for new topics this often [s]", (RECORDER,), minimum=0.01),
+    _p("flush_period_s", DOUBLE, 1.0, "close a chunk at least this often: what a crash can lose [s]",
+       (RECORDER,), minimum=0.01, read_only=True),
+    _p("compression", STRING, "zstd", "chunk compression", (RECORDER,), choices=("zstd", "none"),
+       read_only=True),
+    _p("split_max_bytes", INTEGER, 0, "start a new .mcap file after this many bytes (0: never)", (RECORDER,),
+       minimum=0, read_only=True),
+    _p("split_max_duration_s", DOUBLE, 0.0, "start a new .mcap file after this long (0: never)", (RECORDER,),
+       minimum=0.0, read_only=True),
+    _p("rate", DOUBLE, 1.0, "replay speed factor", (REPLAY,), minimum=0.001, maximum=1000.0),
+    _p("loop", BOOL, False, "replay again from the start when the bag ends", (REPLAY,)),
+    _p("start_s", DOUBLE, 0.0, "skip this much of the bag [s]", (REPLAY,), minimum=0.0),
+    _p("replay_duration_s", DOUBLE, 0.0, "replay this much of the bag (0: all) [s]", (REPLAY,), minimum=0.0),
+    _p("publish_clock", BOOL, True, "publish /clock from the bag's time", (REPLAY,)),
+)
+
+BY_NAME: dict[str, Param] = {p.name: p for p in PARAMETERS}
+
+# Keys of the nested section whose content its component validates itself: the plant factory
+# knows JSBSim's and the linear plant's keys.
+OPEN_SECTIONS = ("plant.",)
+
+
+def params_for(node: str) -> tuple[Param, ...]:
+    """The rows ``node`` declares, in table order."""
+    return tuple(p for p in PARAMETERS if node in p.nodes)
+
+
+def default(name: str):
+    """The table's default for ``name`` (a fresh copy of list defaults)."""
+    value = BY_NAME[name].default
+    return list(value) if isinstance(value, list) else value
+
+
+def unknown_keys(keys) -> list[str]:
+    """Messages for keys no node knows, each with the nearest known name when there is one."""
+    out = []
+    for key in keys:
+        if key in BY_NAME or key.startswith(OPEN_SECTIONS) or key in ("use_sim_time",):
+            continue
+        near = difflib.get_close_matches(key, list(BY_NAME), n=1)
+        out.append(f"unknown parameter '{key}'" + (f" (did you mean '{near[0]}'?)" if near else ""))
+    return out

@@ -1,0 +1,338 @@
+"""One identification session: the scaling, the online statistics, the fit and the plan call.
+
+Every path runs through :class:`IdentificationSession` - the identifier node, the planner
+node, the epoch loop and experiments, ``input-design identify/plan`` on files and on bags - so
+scaling and statistics cannot differ between them.
+
+Coordinates.  Samples go in and plans come out in data units (SI).  Inside, the session
+identifies in the normalised coordinates of a :class:`~input_design_ros.identification.Scaling`
+(each signal minus its offset, divided by its range), frozen from the first ``min_samples``
+samples (or from the whole first data set in the batch constructor) so objectives of later
+epochs compare.  ``sigma2``, ``Gamma``, ``trace_gamma`` and ``rmse`` are in those normalised
+units; ``A`` and ``B`` are given in data units acting on deviations from the offsets.
+
+Offsets (``offset``): ``trim`` subtracts ``x_trim``/``u_trim`` (an aircraft about its trim),
+``mean`` the mean of the first samples, ``none`` nothing; ``auto`` is ``trim`` when ``x_trim``
+is known, else ``none``.
+
+Threads.  ``add`` and ``add_block`` may be called from one thread while another plans: a
+planner takes a :meth:`snapshot` (a consistent copy of the statistics and the fit, O(d^2))
+and solves from it; samples added meanwhile go into the next snapshot.  Every public method
+holds the session's lock only for O(d^2) work.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .design.planner import Plan, PlanSettings, plan_inputs
+from .identification import (
+    DataError,
+    LeastSquaresFit,
+    Scaling,
+    SufficientStats,
+    check_finite,
+    numerical_rank,
+    split_snapshots,
+)
+
+OFFSETS = ("auto", "trim", "mean", "none")
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    """The signals and how to identify them.  x_trim (n,) / u_trim (m,) data units or None;
+    dt [s]; min_samples: samples before the first fit (the scaling is frozen from them);
+    forgetting in (0, 1]; max_kept: samples kept for :meth:`IdentificationSession.data`."""
+
+    state_names: tuple[str, ...]
+    control_names: tuple[str, ...]
+    dt: float
+    x_trim: np.ndarray | None = None
+    u_trim: np.ndarray | None = None
+    offset: str = "auto"
+    min_samples: int = 50
+    forgetting: float = 1.0
+    max_kept: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        n, m = len(self.state_names), len(self.control_names)
+        if n == 0 or m == 0:
+            raise ValueError("a session needs at least one state and one input name")
+        if self.offset not in OFFSETS:
+            raise ValueError(f"offset must be one of {', '.join(OFFSETS)}, got {self.offset!r}")
+        if self.offset == "trim" and self.x_trim is None:
+            raise ValueError("scaling.offset: trim needs x_trim (from the params file or the vehicle's "
+                             "plant_info); use scaling.offset: mean for a vehicle without a known trim")
+        for name, v, size in (("x_trim", self.x_trim, n), ("u_trim", self.u_trim, m)):
+            if v is not None and np.size(v) != size:
+                raise ValueError(f"{name} has {np.size(v)} values for {size} signals")
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def m(self) -> int:
+        return len(self.control_names)
+
+    def scaling(self, X: np.ndarray, U: np.ndarray, Xn: np.ndarray) -> Scaling:
+        """The scaling from samples X (n, k), U (m, k), Xn (n, k) in data units: ranges over
+        every state seen (X and X'), offsets per :attr:`offset`."""
+        offset = self.offset
+        if offset == "auto":
+            offset = "trim" if self.x_trim is not None else "none"
+        states = np.hstack([X, Xn])
+        if offset == "mean":
+            xo, uo = X.mean(axis=1), U.mean(axis=1)
+        elif offset == "trim":
+            xo = np.asarray(self.x_trim, float)
+            uo = np.zeros(self.m) if self.u_trim is None else np.asarray(self.u_trim, float)
+        else:
+            xo, uo = np.zeros(self.n), np.zeros(self.m)
+        return Scaling.from_data(states, U, x_offset=xo, u_offset=uo)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The current model, built once per version.
+
+    fit: the least-squares fit in normalised coordinates (the one the planner uses);
+    A (n, n), B (n, m): data units, acting on deviations from ``scaling``'s offsets;
+    rank of the normalised ``Z Z^T``; samples (effective count with forgetting);
+    last_stamp_ns: stamp of the newest sample's state (None when unstamped).
+    """
+
+    fit: LeastSquaresFit
+    A: np.ndarray
+    B: np.ndarray
+    scaling: Scaling
+    rank: int
+    samples: float
+    last_stamp_ns: int | None
+    version: int
+
+    @property
+    def sigma2(self) -> float:
+        return self.fit.sigma2
+
+    @property
+    def trace_gamma(self) -> float:
+        return self.fit.trace_gamma
+
+    @property
+    def trace_cov(self) -> float:
+        return self.fit.trace_cov
+
+    @property
+    def rmse(self) -> float:
+        return self.fit.rmse
+
+    @property
+    def theta(self) -> np.ndarray:
+        """[A B] (n, n + m), data units."""
+        return np.hstack([self.A, self.B])
+
+    def summary(self) -> dict:
+        """The JSON every path prints (``identify --json``, bags, the identifier's save)."""
+        out = self.fit.summary()
+        out.update(A=self.A.tolist(), B=self.B.tolist(), rank=self.rank, scaling=self.scaling.to_dict(),
+                   units="A, B in data units on deviations from the scaling offsets; sigma2, trace_gamma, "
+                         "trace_cov, rmse in normalised units (each signal / its range)")
+        return out
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A consistent copy for planning on another thread: statistics (normalised), estimate."""
+
+    stats: SufficientStats
+    estimate: Estimate
+
+
+class IdentificationSession:
+    """Scaling + statistics + fit + plan for one vehicle (see the module docstring)."""
+
+    def __init__(self, settings: SessionSettings, scaling: Scaling | None = None):
+        self.settings = settings
+        self._lock = threading.RLock()
+        self._fixed_scaling = scaling
+        self.reset()
+
+    # -- construction ----------------------------------------------------------------------
+    @classmethod
+    def from_data(cls, X: np.ndarray, U: np.ndarray, settings: SessionSettings,
+                  Xnext: np.ndarray | None = None, scaling: Scaling | None = None) -> IdentificationSession:
+        """A session over a first data set (shapes as :func:`~input_design_ros.identification.split_snapshots`):
+        the scaling comes from all of it (``min_samples`` does not apply)."""
+        X, U, Xn = split_snapshots(X, U, Xnext)
+        check_finite("X", np.hstack([X, Xn]), settings.state_names)
+        check_finite("U", U, settings.control_names)
+        session = cls(settings, scaling if scaling is not None else settings.scaling(X, U, Xn))
+        session.add_block(X, U, Xn)
+        return session
+
+    def reset(self) -> None:
+        """Forget every sample (and the scaling, unless it was given)."""
+        with self._lock:
+            s = self.settings
+            self._scaling = self._fixed_scaling
+            self._stats: SufficientStats | None = None
+            self._buffer: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+            self._kept: deque[tuple[int | None, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=s.max_kept or None)
+            self._version = 0
+            self._estimate: Estimate | None = None
+            self._error: str | None = None
+            self._last_stamp: int | None = None
+            if self._scaling is not None:
+                self._stats = self._new_stats()
+
+    def _new_stats(self) -> SufficientStats:
+        s = self.settings
+        return SufficientStats(s.n, s.m, s.forgetting, s.state_names, s.control_names)
+
+    # -- data --------------------------------------------------------------------------------
+    def add(self, x: np.ndarray, u: np.ndarray, x_next: np.ndarray, stamp_ns: int | None = None) -> None:
+        """One sample: x (n,), u (m,) held to the next state, x_next (n,); data units.
+        Raises :class:`DataError` for NaN/inf or wrong sizes (nothing is added then)."""
+        x = np.asarray(x, float).reshape(-1)
+        u = np.asarray(u, float).reshape(-1)
+        xn = np.asarray(x_next, float).reshape(-1)
+        s = self.settings
+        if x.size != s.n or u.size != s.m or xn.size != s.n:
+            raise DataError(f"sample sizes x={x.size}, u={u.size}, x'={xn.size}; expected n={s.n}, m={s.m}")
+        check_finite("sample x", x, s.state_names)
+        check_finite("sample u", u, s.control_names)
+        check_finite("sample x'", xn, s.state_names)
+        with self._lock:
+            if self.settings.max_kept:
+                self._kept.append((stamp_ns, x, u, xn))
+            self._last_stamp = stamp_ns if stamp_ns is not None else self._last_stamp
+            self._version += 1
+            if self._stats is None:
+                self._buffer.append((x, u, xn))
+                if len(self._buffer) >= s.min_samples:
+                    self._freeze()
+                return
+            sc = self._scaling
+            self._stats.add(sc.x(x), sc.u(u), sc.x(xn))
+
+    def add_block(self, X: np.ndarray, U: np.ndarray, Xnext: np.ndarray | None = None,
+                  stamps_ns: Sequence[int] | None = None) -> None:
+        """k samples at once (shapes as :func:`~input_design_ros.identification.split_snapshots`),
+        oldest first; equivalent to k calls of :meth:`add`."""
+        X, U, Xn = split_snapshots(X, U, Xnext)
+        s = self.settings
+        if X.shape[0] != s.n or U.shape[0] != s.m:
+            raise DataError(f"block has n={X.shape[0]}, m={U.shape[0]}; expected n={s.n}, m={s.m}")
+        check_finite("X", np.hstack([X, Xn]), s.state_names)
+        check_finite("U", U, s.control_names)
+        stamps = [None] * X.shape[1] if stamps_ns is None else [int(t) for t in stamps_ns]
+        with self._lock:
+            start = 0
+            while self._stats is None and start < X.shape[1]:  # still collecting for the scaling
+                self.add(X[:, start], U[:, start], Xn[:, start], stamps[start])
+                start += 1
+            if start == X.shape[1]:
+                return
+            X, U, Xn = X[:, start:], U[:, start:], Xn[:, start:]
+            if s.max_kept:
+                self._kept.extend(zip(stamps[start:], X.T, U.T, Xn.T))
+            if stamps[-1] is not None:
+                self._last_stamp = stamps[-1]
+            sc = self._scaling
+            self._stats.add_block(sc.x(X), sc.u(U), sc.x(Xn))
+            self._version += 1
+
+    def _freeze(self) -> None:
+        X, U, Xn = (np.array(a).T for a in zip(*self._buffer))
+        self._scaling = self.settings.scaling(X, U, Xn)
+        self._stats = self._new_stats()
+        sc = self._scaling
+        self._stats.add_block(sc.x(X), sc.u(U), sc.x(Xn))
+        self._buffer = []
+
+    # -- results -----------------------------------------------------------------------------
+    @property
+    def samples(self) -> float:
+        with self._lock:
+            return len(self._buffer) if self._stats is None else self._stats.count
+
+    @property
+    def scaling(self) -> Scaling | None:
+        return self._scaling
+
+    @property
+    def version(self) -> int:
+        return self._version
+
+    def estimate(self) -> Estimate:
+        """The fit of every sample so far; :class:`DataError` saying why when there is none
+        (too few samples, the scaling not frozen yet, rank-deficient or constant signals)."""
+        with self._lock:
+            if self._estimate is not None and self._estimate.version == self._version:
+                return self._estimate
+            if self._stats is None:
+                raise DataError(f"collecting: {len(self._buffer)} of {self.settings.min_samples} samples "
+                                f"before the first fit")
+            stats = self._stats
+            fit = stats.fit()
+            A, B = self._scaling.model_to_data(fit.A, fit.B)
+            self._estimate = Estimate(fit, A, B, self._scaling, numerical_rank(stats.ZZ), stats.count,
+                                      self._last_stamp, self._version)
+            return self._estimate
+
+    def try_estimate(self) -> tuple[Estimate | None, str]:
+        """(estimate, "") or (None, why not) - for callers that report rather than raise."""
+        try:
+            return self.estimate(), ""
+        except DataError as exc:
+            return None, str(exc)
+
+    def rank(self) -> int:
+        """Numerical rank of the normalised ``Z Z^T`` (0 before the scaling is frozen)."""
+        with self._lock:
+            return 0 if self._stats is None else numerical_rank(self._stats.ZZ)
+
+    def snapshot(self) -> Snapshot:
+        """Statistics and estimate as of now, safe to plan from on another thread."""
+        with self._lock:
+            return Snapshot(self._stats.copy() if self._stats is not None else None, self.estimate())
+
+    def plan(self, method: str, settings: PlanSettings, x0: np.ndarray, u_prev: np.ndarray,
+             warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
+        """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
+        data units (see :func:`~input_design_ros.design.planner.plan_inputs`)."""
+        snap = snapshot if snapshot is not None else self.snapshot()
+        est = snap.estimate
+        return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
+                           warm_start=warm_start)
+
+    def predict(self, x0: np.ndarray, u_seq: np.ndarray, estimate: Estimate | None = None) -> np.ndarray:
+        """States (H+1, n) from x0 (n,) under inputs u_seq (H, m) by the current model, data units."""
+        est = estimate if estimate is not None else self.estimate()
+        sc = est.scaling
+        A, B = est.fit.A, est.fit.B
+        x = sc.x(np.asarray(x0, float))
+        out = [x]
+        for u in np.asarray(u_seq, float).reshape(-1, self.settings.m):
+            x = A @ x + B @ sc.u(u)
+            out.append(x)
+        return sc.x_data(np.array(out).T).T
+
+    def data(self) -> dict[str, np.ndarray]:
+        """The kept samples in data units: X, U, Xnext (n|m, k) and stamps_ns (k,) (-1 unstamped)."""
+        with self._lock:
+            kept = list(self._kept)
+        s = self.settings
+        if not kept:
+            return {"X": np.zeros((s.n, 0)), "U": np.zeros((s.m, 0)), "Xnext": np.zeros((s.n, 0)),
+                    "stamps_ns": np.zeros(0, dtype=np.int64)}
+        stamps, X, U, Xn = zip(*kept)
+        return {"X": np.array(X).T, "U": np.array(U).T, "Xnext": np.array(Xn).T,
+                "stamps_ns": np.array([-1 if t is None else t for t in stamps], dtype=np.int64)}

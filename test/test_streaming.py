@@ -1,0 +1,235 @@
+"""The planner's epochs and the vehicle's command gate, closed in-process on a known linear
+plant exactly as the nodes wire them (pairer -> session -> streamer -> gate -> plant)."""
+
+import numpy as np
+import pytest
+
+from input_design_ros import command_gate as cg
+from input_design_ros import limits
+from input_design_ros.design.planner import PlanSettings
+from input_design_ros.examples import CONTROL_NAMES, STATE_NAMES, example_plant
+from input_design_ros.pairing import SamplePairer
+from input_design_ros.plants.factory import InitialFlight, make_stabilizer
+from input_design_ros.session import IdentificationSession, SessionSettings
+from input_design_ros.streaming import COMMAND, DEFER, RELEASE, EpochStreamer
+
+H = 20
+INITIAL = 60
+
+
+def plan_settings(dt):
+    return PlanSettings(horizon_steps=H, u_min=-np.ones(2), u_max=np.ones(2), delta_max=0.4 * np.ones(2), dt=dt,
+                        x_min=np.array([-np.inf, -np.inf, -2.0, -2.0]), x_max=np.array([np.inf, np.inf, 2.0, 2.0]),
+                        trim_return=(0, 1), trim_return_tol=np.array([0.5, 0.5]))
+
+
+class Loop:
+    """The graph in one process.  ``solve_delay`` ticks pass before a solve comes back
+    (real time); in lockstep the answer waits for it, as the bridge does."""
+
+    def __init__(self, method="auto", lockstep=True, solve_delay=0, seed=0, fail=False, max_hold_s=0.0):
+        self.plant = example_plant(seed=seed, noise_std=0.01)
+        dt = self.plant.dt
+        self.ns = int(round(dt * 1e9))
+        self.ps = plan_settings(dt)
+        self.session = IdentificationSession(SessionSettings(tuple(STATE_NAMES), tuple(CONTROL_NAMES), dt,
+                                                             min_samples=INITIAL))
+        self.pairer = SamplePairer(dt, 4, 2)
+        self.queue = []
+        self.streamer = EpochStreamer(self.session, self.ps, method, self.queue.append, lockstep=lockstep,
+                                      max_hold_s=max_hold_s)
+        lo, hi = self.ps.input_box()
+        self.gate = cg.CommandGate(CONTROL_NAMES, lo, hi, self.ps.delta_max, dt)
+        self.flight = InitialFlight(self.plant, INITIAL * dt, 0.5, seed, make_stabilizer(self.plant))
+        self.solve_delay, self.fail = solve_delay, fail
+        self.x = self.flight.x0
+        self.u_prev = None
+        self.applied, self.sources, self.replies = [], [], []
+
+    def _solve(self, request):
+        if self.fail:
+            return self.streamer.on_solved(request, None, "RuntimeError: boom")
+        plan = self.session.plan(self.streamer.method, self.ps, request.x0, request.u_prev,
+                                 request.warm_start, snapshot=request.snapshot)
+        return self.streamer.on_solved(request, plan)
+
+    def _deliver(self, reply, k):
+        self.replies.append(reply)
+        if reply.kind == COMMAND:
+            self.gate.offer(reply.stamp_ns, CONTROL_NAMES, reply.u, k * self.ns)
+        elif reply.kind == RELEASE:
+            self.gate.offer(reply.stamp_ns, CONTROL_NAMES, [], k * self.ns)
+
+    def step(self, k):
+        if k > 0:
+            for st in self.pairer.add_input((k - 1) * self.ns, self.u_prev):
+                raise AssertionError("states settle on their own arrival here")
+        for st in self.pairer.add_state(k * self.ns, self.x):
+            if st.sample is not None:
+                self.session.add(st.sample.x, st.sample.u, st.sample.x_next, st.sample.stamp_ns)
+            reply = self.streamer.on_settled(st)
+            if reply.kind == DEFER:  # solve what is queued; abandoned requests answer None
+                reply = None
+                while reply is None:
+                    reply = self._solve(self.queue.pop(0))
+                assert reply.kind == COMMAND
+            self._deliver(reply, k)
+        waited = k - self.queue[0].launched_stamp_ns // self.ns if self.queue else -1
+        if not self.streamer.lockstep and waited >= self.solve_delay:
+            extra = self._solve(self.queue.pop(0))
+            assert extra is None  # real time: nothing waits for a solve
+        u, source = self.gate.select(k * self.ns, self.u_prev)
+        if u is None:
+            u = self.flight.command(k, self.x)
+        self.sources.append(source)
+        self.applied.append(np.array(u))
+        self.x = self.plant.step(u)
+        self.u_prev = self.plant.last_u
+
+    def run(self, steps):
+        for k in range(steps):
+            self.step(k)
+        return self
+
+
+def test_lockstep_epochs_follow_each_other_without_a_gap_and_within_limits():
+    loop = Loop(lockstep=True).run(INITIAL + 6 * H + 1)
+    recs = loop.streamer.records
+    assert [r.epoch for r in recs] == list(range(len(recs))) and len(recs) >= 6
+    starts = [r.start_stamp_ns // loop.ns for r in recs]
+    assert starts[0] == INITIAL  # the state that completes the min_samples-th sample
+    assert np.all(np.diff(starts) == H), starts  # epoch e+1 starts the sample after e ends
+    assert all(r.late_samples == 0 for r in recs) and loop.streamer.counts["held_samples"] == 0
+    lo, hi = loop.ps.input_box()
+    for k in range(1, len(loop.applied)):
+        # Every applied input, including the first after the stabiliser, is within the limits.
+        if loop.sources[k] == cg.COMMANDED:
+            assert limits.within(loop.applied[k], loop.applied[k - 1], lo, hi, loop.ps.delta_max)
+    assert loop.gate.counts["outside_limits"] == 0 and loop.streamer.counts["limited"] == 0
+    assert loop.gate.counts["watchdog_takeovers"] == 0
+    # The commands flown are the plans' inputs, sample for sample.
+    first = starts[0]
+    flown = np.array(loop.applied[first:first + H])
+    np.testing.assert_allclose(flown, recs[0].plan.u, atol=0)
+
+
+def test_identification_improves_epoch_after_epoch():
+    loop = Loop(lockstep=True).run(INITIAL + 6 * H + 1)
+    tg = [r.trace_gamma_at_launch for r in loop.streamer.records]
+    # Plans 0 and 1 are both launched when plan 0 starts (plan e+1 is solved while e flies, on
+    # the statistics at e's start); from then on every plan sees a better model.
+    assert tg[1] == tg[0]
+    assert all(b < a for a, b in zip(tg[1:], tg[2:])), tg
+
+
+def test_lockstep_runs_are_deterministic():
+    a = Loop(lockstep=True, seed=4).run(INITIAL + 3 * H)
+    b = Loop(lockstep=True, seed=4).run(INITIAL + 3 * H)
+    np.testing.assert_array_equal(np.array(a.applied), np.array(b.applied))
+
+
+def test_real_time_late_plans_hold_the_last_input_then_start():
+    loop = Loop(lockstep=False, solve_delay=3).run(INITIAL + 5 * H)
+    recs = loop.streamer.records
+    assert len(recs) >= 3
+    assert loop.streamer.counts["held_samples"] > 0
+    # The first plan comes back after the 3rd sample following its launch: the launch sample
+    # and those 3 are held.
+    assert recs[0].late_samples == 4
+    # Later plans were launched an epoch ahead, so they are on time.
+    assert all(r.late_samples == 0 for r in recs[1:])
+    assert loop.gate.counts["outside_limits"] == 0 and loop.streamer.counts["limited"] == 0
+
+
+def test_a_plan_later_than_max_hold_releases_to_the_vehicle():
+    loop = Loop(lockstep=False, solve_delay=10, max_hold_s=0.5)  # 5 samples at dt 0.1
+    loop.run(INITIAL + 8)
+    kinds = [r.kind for r in loop.replies[INITIAL:]]
+    assert RELEASE in kinds
+    assert loop.streamer.counts["abandoned"] >= 1
+    assert loop.gate.counts["outside_limits"] == 0
+
+
+def test_a_solver_that_raises_gives_a_held_input():
+    loop = Loop(lockstep=True, fail=True).run(INITIAL + 2 * H)
+    rec = loop.streamer.records[0]
+    assert rec.status == "solver_error" and "boom" in rec.message and not rec.feasible
+    held = np.array(loop.applied[INITIAL:INITIAL + H])
+    assert np.all(held == held[0])
+    assert loop.gate.counts["outside_limits"] == 0
+
+
+def test_disable_releases_and_enable_rearms():
+    loop = Loop(lockstep=True)
+    loop.run(INITIAL + H)
+    loop.streamer.set_enabled(False)
+    for k in range(INITIAL + H, INITIAL + H + 5):
+        loop.step(k)
+    assert [r.kind for r in loop.replies[-5:]] == [RELEASE] * 5
+    assert loop.sources[-1] == cg.STABILISER
+    loop.streamer.set_enabled(True)
+    for k in range(INITIAL + H + 5, INITIAL + 2 * H):
+        loop.step(k)
+    assert loop.replies[-1].kind == COMMAND
+    assert loop.gate.counts["watchdog_takeovers"] == 0  # releases are not takeovers
+
+
+# -- the gate on its own ------------------------------------------------------------------------
+NS = 100_000_000
+
+
+def gate():
+    return cg.CommandGate(("a", "b"), np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.array([0.5, 0.5]), 0.1)
+
+
+def test_gate_rejects_bad_commands_by_reason():
+    g = gate()
+    now = 10 * NS
+    assert g.offer(now, ["a", "c"], [0.0, 0.0], now) == cg.UNKNOWN_NAMES
+    assert g.offer(now, ["a"], [0.0], now) == cg.WRONG_SIZE
+    assert g.offer(now, ["a", "a"], [0.0, 0.0], now) == cg.WRONG_SIZE
+    assert g.offer(now, ["a", "b"], [np.nan, 0.0], now) == cg.NOT_FINITE
+    assert g.offer(now + 10 * NS, ["a", "b"], [0.0, 0.0], now) == cg.FUTURE
+    assert g.offer(now - 5 * NS, ["a", "b"], [0.0, 0.0], now) == cg.STALE
+    assert g.offer(now, ["b", "a"], [0.2, 0.1], now) == cg.ACCEPTED
+    assert g.offer(now - NS, ["a", "b"], [0.0, 0.0], now) == cg.OUT_OF_ORDER
+    assert g.rejected == 7
+    u, source = g.select(now, np.zeros(2))
+    assert source == cg.COMMANDED and list(u) == [0.1, 0.2]  # by name, not position
+
+
+def test_gate_counts_and_limits_commands_outside_the_box_or_slew():
+    g = gate()
+    g.offer(0, ["a", "b"], [0.9, 0.0], 0)
+    u, _ = g.select(0, np.zeros(2))
+    assert g.counts["outside_limits"] == 1
+    np.testing.assert_allclose(u, [0.5, 0.0])  # slew-limited from the previous input
+    g.offer(NS, ["a", "b"], [0.9, 0.0], NS)
+    u, _ = g.select(NS, u)
+    assert g.counts["outside_limits"] == 1 and u[0] == 0.9
+
+
+def test_gate_watchdog_hands_over_once_and_a_release_is_not_a_takeover():
+    g = gate()
+    g.offer(0, ["a", "b"], [0.1, 0.1], 0)
+    assert g.select(0, np.zeros(2))[1] == cg.COMMANDED
+    assert g.select(NS, np.zeros(2))[1] == cg.COMMANDED  # held (zero-order hold)
+    assert g.select(2 * NS, np.zeros(2))[1] == cg.COMMANDED  # watchdog is two samples
+    assert g.select(3 * NS, np.zeros(2))[1] == cg.STABILISER
+    assert g.select(4 * NS, np.zeros(2))[1] == cg.STABILISER
+    assert g.counts["watchdog_takeovers"] == 1
+    g.offer(5 * NS, ["a", "b"], [0.1, 0.1], 5 * NS)
+    g.select(5 * NS, np.zeros(2))
+    g.offer(6 * NS, [], [], 6 * NS)
+    assert g.select(6 * NS, np.zeros(2))[1] == cg.STABILISER
+    assert g.counts["watchdog_takeovers"] == 1 and g.counts["releases"] == 1
+    assert g.has_reply_for(6 * NS) and not g.has_reply_for(7 * NS)
+
+
+@pytest.mark.parametrize("u, ref, ok", [([0.5, 0.0], [0.0, 0.0], True), ([0.5 + 1e-6, 0.0], [0.0, 0.0], False),
+                                        ([1.2, 0.0], [1.0, 0.0], False), ([0.3, 0.0], None, True)])
+def test_within_and_limit(u, ref, ok):
+    lo, hi, d = -np.ones(2), np.ones(2), np.array([0.5, 0.5])
+    assert limits.within(np.array(u), None if ref is None else np.array(ref), lo, hi, d) == ok
+    fixed = limits.limit(np.array(u), None if ref is None else np.array(ref), lo, hi, d)
+    assert limits.within(fixed, None if ref is None else np.array(ref), lo, hi, d)
