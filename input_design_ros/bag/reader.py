@@ -1,0 +1,293 @@
+"""BagReader: rosbag2 bags on MCAP (ours, rosbag2's, the ``rosbags`` library's), read without rosbag2.
+
+``BagReader(path)`` takes a bag folder (with or without metadata.yaml), its metadata.yaml, or a
+single ``.mcap`` file. ``messages()`` streams in log-time order across all files of the bag,
+holding only the chunks whose time ranges overlap in memory. A file whose recording was never
+closed (no summary/footer, a torn last chunk) is read up to its last whole chunk and sets
+``truncated``. Times are integer nanoseconds; ``decode`` is the only part that imports ROS.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import re
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import yaml
+
+from .errors import BagError
+from .mcap_file import READ_ERRORS, McapFile
+from .metadata import METADATA_FILE, BagInfo, FileRecord, TopicRecord, from_dict, read_metadata_file
+from .msgdefs import message_class
+from .qos import parse_qos_list
+
+_SPLIT_INDEX = re.compile(r"_(\d+)\.mcap$")
+_OPEN_FILES = 4
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One recorded topic: name, ``pkg/msg/Type``, offered QoS (v9 dicts), RIHS01 hash or "", count."""
+
+    name: str
+    type: str
+    offered_qos: list[dict[str, Any]]
+    type_hash: str
+    message_count: int
+
+
+class BagMessage(NamedTuple):
+    """One recorded message: its CDR bytes exactly as stored, log and publish time (ns)."""
+
+    topic: str
+    type: str
+    data: bytes
+    log_time_ns: int
+    publish_time_ns: int
+
+
+def decode(msg: BagMessage) -> Any:
+    """The rclpy message object of a BagMessage (imports the ``pkg.msg`` module)."""
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(msg.data, message_class(msg.type))
+
+
+def _split_order(path: Path) -> tuple[int, str]:
+    match = _SPLIT_INDEX.search(path.name)
+    return (int(match.group(1)) if match else -1, path.name)
+
+
+class BagReader:
+    """Read a rosbag2 MCAP bag; see the module docstring. Use as a context manager or ``close()``."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self.truncated = False
+        self.problems: list[str] = []
+        self._metadata: BagInfo | None = None
+        if self.path.is_file() and self.path.name == METADATA_FILE:
+            self.path = self.path.parent
+        if self.path.is_dir():
+            paths = self._folder_files()
+        elif self.path.is_file():
+            paths = [self.path]
+        else:
+            raise BagError(f"no bag at {self.path}: not a folder or file")
+        mode = self._metadata.compression_mode.lower() if self._metadata else ""
+        if mode == "file" or any(p.suffix != ".mcap" for p in paths):
+            raise BagError(f"{self.path}: file-compressed bags are not supported; decompress the files first "
+                           "(ros2 bag decompress, or zstd -d on each file)")
+        self._message_compressed = mode == "message"
+        self._files = [McapFile.open(p) for p in paths]
+        for f in self._files:
+            if f.profile != "ros2":
+                raise BagError(f"{f.path} is an MCAP file but not a ROS 2 bag (profile {f.profile!r})")
+            self.truncated |= f.truncated
+            self.problems += f.problems
+        if self._metadata is None:
+            self._metadata = self._embedded_metadata()
+        self._streams: dict[int, Any] = {}  # file index -> open file, the few most recently read
+        self._topics = self._build_topics()
+
+    def _folder_files(self) -> list[Path]:
+        meta = self.path / METADATA_FILE
+        if meta.is_file():
+            self._metadata = read_metadata_file(meta)
+            if self._metadata.storage_identifier not in ("mcap", ""):
+                raise BagError(f"{self.path}: storage {self._metadata.storage_identifier!r} is not mcap")
+            paths = [self.path / Path(p).name for p in (f.path for f in self._metadata.files)]
+            if missing := [str(p) for p in paths if not p.exists()]:
+                raise BagError(f"{self.path}: files listed in {METADATA_FILE} are missing: {missing}")
+            if paths:
+                return paths
+        paths = sorted(self.path.glob("*.mcap"), key=_split_order)
+        if not paths:
+            raise BagError(f"{self.path} is not a bag: no {METADATA_FILE} and no .mcap files")
+        return paths
+
+    def _embedded_metadata(self) -> BagInfo | None:
+        """The newest readable ``rosbag2`` record of the files (for QoS, hashes, custom data)."""
+        for f in reversed(self._files):
+            text = f.rosbag2_metadata()
+            if text:
+                try:
+                    return from_dict(yaml.safe_load(text), f"{f.path} rosbag2 metadata record")
+                except (BagError, yaml.YAMLError):
+                    continue
+        return None
+
+    def _build_topics(self) -> dict[str, TopicInfo]:
+        listed = {t.name: t for t in (self._metadata.topics if self._metadata else [])}
+        names: list[str] = list(listed)
+        found: dict[str, dict[str, Any]] = {}
+        for f in self._files:
+            for cid, channel in f.channels.items():
+                entry = found.get(channel.topic)
+                if entry is None:
+                    schema = f.schemas.get(channel.schema_id)
+                    entry = found[channel.topic] = {"channel": channel, "schema": schema, "count": 0}
+                    if channel.topic not in listed:
+                        names.append(channel.topic)
+                entry["count"] += f.counts.get(cid, 0)
+        topics = {}
+        for name in names:
+            meta: TopicRecord | None = listed.get(name)
+            entry = found.get(name)
+            if entry is None:  # listed, but not in any file: a topic that never got a message
+                topics[name] = TopicInfo(name, meta.type, meta.offered_qos, meta.type_hash, 0)
+                continue
+            channel, schema = entry["channel"], entry["schema"]
+            if meta is not None:
+                type_name, qos, digest = meta.type, meta.offered_qos, meta.type_hash
+            else:
+                type_name = schema.name if schema is not None else ""
+                try:
+                    qos = parse_qos_list(channel.metadata.get("offered_qos_profiles"))
+                except (ValueError, yaml.YAMLError):
+                    qos = []
+                digest = channel.metadata.get("topic_type_hash", "")
+            digest = digest or channel.metadata.get("topic_type_hash", "")
+            topics[name] = TopicInfo(name, type_name, qos, digest, entry["count"])
+        return topics
+
+    # -- what is in the bag ---------------------------------------------------------------------
+    @property
+    def topics(self) -> list[TopicInfo]:
+        """The bag's topics, in metadata order, then in order of first appearance."""
+        return list(self._topics.values())
+
+    @property
+    def files(self) -> list[Path]:
+        return [f.path for f in self._files]
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.message_count for t in self._topics.values())
+
+    @property
+    def start_ns(self) -> int | None:
+        """Log time of the first message (ns), None if the bag has none."""
+        starts = [f.start_ns for f in self._files if f.start_ns is not None]
+        return min(starts) if starts else None
+
+    @property
+    def end_ns(self) -> int | None:
+        """Log time of the last message (ns), None if the bag has none."""
+        ends = [f.end_ns for f in self._files if f.end_ns is not None]
+        return max(ends) if ends else None
+
+    @property
+    def custom_data(self) -> dict[str, str]:
+        return dict(self._metadata.custom_data) if self._metadata else {}
+
+    def info(self) -> BagInfo:
+        """Metadata rebuilt from the files themselves (what metadata.yaml should say)."""
+        topics = [TopicRecord(t.name, t.type, t.offered_qos, t.type_hash, t.message_count) for t in self.topics]
+        files = []
+        for f in self._files:
+            count = sum(f.counts.values())
+            files.append(FileRecord(f.path.name, f.start_ns if count else None, f.end_ns if count else None, count))
+        return BagInfo(topics=topics, files=files, custom_data=self.custom_data)
+
+    # -- messages -------------------------------------------------------------------------------
+    def messages(
+        self,
+        topics: Iterable[str] | str | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[BagMessage]:
+        """Messages with ``start_ns <= log_time < end_ns`` (either bound optional), in log-time
+        order (ties: file order), of ``topics`` (None = all)."""
+        wanted = None if topics is None else ({topics} if isinstance(topics, str) else set(topics))
+        lo = start_ns if start_ns is not None else -(2**63)
+        hi = end_ns if end_ns is not None else 2**64
+        # Heap keys: (log time, 0 = span to load / 1 = message, file index, span offset, index in
+        # span). Spans sort before messages of the same time; equal times keep file order.
+        heap: list[tuple[Any, ...]] = []
+        plans = []
+        for index, f in enumerate(self._files):
+            channels = {
+                cid: (ch.topic, self._topics[ch.topic].type)
+                for cid, ch in f.channels.items()
+                if ch.topic in self._topics and (wanted is None or ch.topic in wanted)
+            }
+            plans.append(channels)
+            for span in f.spans:
+                if span.end_ns < lo or span.start_ns >= hi:
+                    continue
+                if span.channels is not None and not (span.channels & channels.keys()):
+                    continue
+                heap.append((span.start_ns, 0, index, span.offset, 0, span))
+        heapq.heapify(heap)
+        while heap:
+            _, kind, index, offset, _, item = heapq.heappop(heap)
+            if kind == 1:
+                yield item
+                continue
+            batch = self._load(index, item, plans[index], lo, hi)
+            # Fast path: what comes before every other pending span or message goes out at once;
+            # with chunks that do not overlap in time (the usual case) that is the whole chunk.
+            limit = heap[0][0] if heap else None
+            position = 0
+            for _, msg in batch:
+                if limit is not None and msg.log_time_ns >= limit:
+                    break
+                yield msg
+                position += 1
+            for n in range(position, len(batch)):
+                msg = batch[n][1]
+                heapq.heappush(heap, (msg.log_time_ns, 1, index, offset, batch[n][0], msg))
+
+    def _load(
+        self, index: int, span: Any, channels: dict[int, tuple[str, str]], lo: int, hi: int,
+    ) -> list[tuple[int, BagMessage]]:
+        """The span's wanted messages as (position in span, message), sorted by log time."""
+        f = self._files[index]
+        out = []
+        try:
+            for position, record in enumerate(f.load(self._stream(index), span)):
+                target = channels.get(record.channel_id)
+                if target is None or not lo <= record.log_time < hi:
+                    continue
+                data = record.data
+                if self._message_compressed:
+                    import zstandard
+
+                    data = zstandard.decompress(data)
+                out.append((position, BagMessage(target[0], target[1], data, record.log_time, record.publish_time)))
+        except READ_ERRORS as exc:
+            # A chunk that reads back corrupt (e.g. zeros after a power cut): skip it, say so.
+            self.truncated = True
+            self.problems.append(f"{f.path.name}: unreadable chunk at byte {span.offset} skipped ({exc})")
+            return []
+        except OSError as exc:
+            raise BagError(f"cannot read {f.path}: {exc.strerror or exc}") from exc
+        out.sort(key=lambda item: item[1].log_time_ns)  # stable: equal times keep file order
+        return out
+
+    def _stream(self, index: int) -> Any:
+        """An open handle on file ``index``. Reading goes through the files in time order, so
+        only a few need to be open at once, however many files a long split recording has."""
+        stream = self._streams.pop(index, None)
+        if stream is None:
+            stream = open(self._files[index].path, "rb")
+            while len(self._streams) >= _OPEN_FILES:
+                self._streams.pop(next(iter(self._streams))).close()
+        self._streams[index] = stream  # (re)inserted last: the dict's order is recency
+        return stream
+
+    def close(self) -> None:
+        for stream in self._streams.values():
+            stream.close()
+        self._streams = {}
+
+    def __enter__(self) -> BagReader:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
