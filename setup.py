@@ -21,6 +21,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # Add a node with one line here; test/test_install_layout.py covers it automatically.
 EXECUTABLES = {
     "input-design": "input_design_ros.cli:main",
+    "sim_bridge": "input_design_ros.nodes.sim_bridge:main",
+    "identifier": "input_design_ros.nodes.identifier:main",
+    "planner": "input_design_ros.nodes.planner:main",
+    "recorder": "input_design_ros.nodes.recorder:main",
+    "replay": "input_design_ros.nodes.replay:main",
 }
 
 

@@ -22,3 +22,4 @@
     beta: 1.96
     method: auto
     seed: 0
+    min_samples: 500          # the nodes' first fit: after the initial flight (its samples freeze the scaling)

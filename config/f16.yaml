@@ -22,3 +22,4 @@
     ccp_max_iters: 10
     ccp_tol: 1.0e-3
     seed: 0
+    min_samples: 3750          # the nodes' first fit: after the initial flight (its samples freeze the scaling)

@@ -6,10 +6,12 @@ import argparse
 import json
 import sys
 import warnings
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, load_params, method_param, plan_settings, session_settings
+from .config import ConfigError, load_params, method_param, plan_settings, session_settings, with_plant_info
 from .data_io import load_dataset
 from .design.planner import METHODS
 from .identification import DataError
@@ -27,42 +29,76 @@ def _matrix(M: np.ndarray, rows: list[str], cols: list[str]) -> str:
     return "\n".join(lines)
 
 
-def _session(data, params: dict, center: str | None = None) -> IdentificationSession:
-    """The one session over a data set: scaling from all of it, the file's parameters."""
-    params = dict(params)
-    params.update(state_names=data.state_names, control_names=data.control_names,
-                  dt=data.dt if data.dt is not None else params.get("dt") or 1.0)
+def is_bag(path: str) -> bool:
+    """A bag folder (metadata.yaml or .mcap files inside) or a bare .mcap file."""
+    p = Path(path)
+    return p.suffix == ".mcap" or (p.is_dir() and (any(p.glob("*.mcap")) or (p / "metadata.yaml").exists()))
+
+
+@dataclass
+class Loaded:
+    """A data file or bag as one session, plus where a plan after it starts (data units)."""
+
+    session: IdentificationSession
+    last_state: np.ndarray
+    last_input: np.ndarray
+    params: dict
+    counts: dict | None = None
+
+
+def load(args, node: str) -> Loaded:
+    """``args.file`` (NPZ, CSV or bag) through the one session; the params file's ``node``
+    section (and, for a bag, its recorded plant_info) say how to identify."""
+    params = load_params(args.config, node=node) if getattr(args, "config", None) else {}
+    center = getattr(args, "center", None)
     if center is not None:
         params["scaling.offset"] = center
-    return IdentificationSession.from_data(data.X, data.U, session_settings(params), Xnext=data.Xnext)
+    if is_bag(args.file):
+        from .bag.samples import read_samples
+
+        got = read_samples(args.file, params, args.state_topic, args.input_topic, _names(args.states),
+                           _names(args.controls))
+        if got.last_state is None or got.last_input is None:
+            raise DataError(f"{args.file}: no complete sample on {args.state_topic} / {args.input_topic}")
+        merged = with_plant_info(params, got.plant_info)
+        s = got.session.settings
+        merged.update(state_names=list(s.state_names), control_names=list(s.control_names), dt=s.dt)
+        return Loaded(got.session, got.last_state, got.last_input, merged, got.counts)
+    data = load_dataset(args.file, _names(args.states), _names(args.controls))
+    params.update(state_names=data.state_names, control_names=data.control_names,
+                  dt=data.dt if data.dt is not None else params.get("dt") or 1.0)
+    session = IdentificationSession.from_data(data.X, data.U, session_settings(params), Xnext=data.Xnext)
+    return Loaded(session, data.last_state, data.U[:, -1], params)
 
 
 def cmd_identify(args) -> int:
-    data = load_dataset(args.file, _names(args.states), _names(args.controls))
-    params = load_params(args.config, node=args.node) if args.config else {}
-    est = _session(data, params, args.center).estimate()
+    loaded = load(args, args.node)
+    est = loaded.session.estimate()
     out = est.summary()
+    if loaded.counts is not None:
+        out["pairing"] = loaded.counts
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{data.X.shape[0]} states, {data.U.shape[0]} inputs, {est.samples:.0f} samples")
-    print("A =\n" + _matrix(est.A, data.state_names, data.state_names))
-    print("B =\n" + _matrix(est.B, data.state_names, data.control_names))
+    s = loaded.session.settings
+    print(f"{s.n} states, {s.m} inputs, {est.samples:.0f} samples")
+    print("A =\n" + _matrix(est.A, s.state_names, s.state_names))
+    print("B =\n" + _matrix(est.B, s.state_names, s.control_names))
     print(f"sigma2 = {est.sigma2:.4g}   tr Gamma = {est.trace_gamma:.4g}   "
           f"tr Cov = {est.trace_cov:.4g}   RMSE = {est.rmse:.4g}  (normalised units)")
     return 0
 
 
 def cmd_plan(args) -> int:
-    data = load_dataset(args.file, _names(args.states), _names(args.controls))
-    params = load_params(args.config, node=args.node)
-    settings = plan_settings(params, data.state_names, data.control_names, dt=data.dt)
-    method = method_param(params, args.method)
-    session = _session(data, params)
+    loaded = load(args, args.node)
+    session = loaded.session
+    s = session.settings
+    settings = plan_settings(loaded.params, s.state_names, s.control_names, dt=s.dt)
+    method = method_param(loaded.params, args.method)
     est = session.estimate()
-    plan = session.plan(method, settings, data.last_state, data.U[:, -1])
+    plan = session.plan(method, settings, loaded.last_state, loaded.last_input)
     out = plan.to_dict()
-    out.update(state_names=data.state_names, control_names=data.control_names,
+    out.update(state_names=list(s.state_names), control_names=list(s.control_names),
                dt=settings.dt, current_objective=est.trace_gamma)
     if args.json:
         print(json.dumps(out))
@@ -71,7 +107,7 @@ def cmd_plan(args) -> int:
     print(f"tr Gamma {est.trace_gamma:.4g} now -> {plan.objective:.4g} predicted after "
           f"{settings.horizon_steps} steps ({plan.iterations} iterations, {plan.solve_time_s:.3f} s)")
     print("planned inputs (first rows):\n" + _matrix(plan.u[:10], [f"t+{i}" for i in range(10)],
-                                                     data.control_names))
+                                                     list(s.control_names)))
     return 0
 
 
@@ -93,9 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     def data_args(p):
-        p.add_argument("file", help=".npz (arrays X n x (k+1), U m x k) or .csv (one row per sample)")
-        p.add_argument("--states", help="CSV: comma-separated state columns")
-        p.add_argument("--controls", help="CSV: comma-separated control columns")
+        p.add_argument("file", help=".npz (arrays X n x (k+1), U m x k), .csv (one row per sample), or a "
+                                    "bag (its folder or .mcap)")
+        p.add_argument("--states", help="CSV: state columns; bag: state names (default: config / plant_info)")
+        p.add_argument("--controls", help="CSV: control columns; bag: input names")
+        p.add_argument("--state-topic", default="/aircraft/state", help="bag: JointState topic of the states")
+        p.add_argument("--input-topic", default="/aircraft/applied_controls",
+                       help="bag: JointState topic of the inputs held over each sample")
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
     p = sub.add_parser("identify", help="least-squares model and covariance from data")
@@ -121,9 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_example_data)
 
-    from . import commands_experiment  # the experiment and demo commands live with their code
+    from . import commands_bag, commands_demo, commands_experiment  # these commands live with their code
 
     commands_experiment.add_commands(sub)
+    commands_bag.add_commands(sub, data_args)
+    commands_demo.add_commands(sub)
     return parser
 
 

@@ -30,18 +30,13 @@ def add_commands(sub) -> None:
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=cmd_experiment)
 
-    p = sub.add_parser("report", help="re-summarise a finished experiment folder")
-    p.add_argument("dir", help="the experiment's --out folder (holds runs.json, summary.json)")
+    p = sub.add_parser("report", help="figures and a summary of a bag, or re-summarise an experiment folder")
+    p.add_argument("dir", help="a bag (folder or .mcap), or an experiment's --out folder (runs.json)")
+    p.add_argument("--out", help="bag: where the report goes (default: <bag>_report next to it)")
+    p.add_argument("--config", help="bag: ROS 2 parameters YAML (names, pairing) if the bag lacks plant_info")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("demo", help="the main job: Cessna 172 epochs, planners against multisine")
-    p.add_argument("--runs", type=int, default=6)
-    p.add_argument("--epochs", type=int, default=6)
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", default="results/demo")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=cmd_demo)
 
 
 def cmd_experiment(args) -> int:
@@ -63,7 +58,11 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_report(args) -> int:
-    """Re-summarise a finished experiment folder (e.g. after changing the report)."""
+    """A bag's report, or re-summarise a finished experiment folder (e.g. after changing the report)."""
+    from .cli import is_bag
+
+    if is_bag(args.dir):
+        return _bag_report(args)
     out = Path(args.dir)
     try:
         rows = json.loads((out / "runs.json").read_text())
@@ -108,10 +107,16 @@ def _plant_info(scenario: Scenario, seed: int) -> dict:
     return {"states": list(plant.state_names), "controls": list(plant.control_names), "dt": plant.dt}
 
 
-def cmd_demo(args) -> int:
-    ns = argparse.Namespace(
-        scenario="c172", runs=args.runs, methods="auto,sdp,lp,multisine", seed=0, out=args.out,
-        json=args.json, jobs=args.jobs, epochs=args.epochs, smoke=False, reference="multisine",
-        no_figures=False,
-    )
-    return cmd_experiment(ns)
+def _bag_report(args) -> int:
+    from .config import load_params
+    from .report_bag import write_report
+
+    bag = Path(args.dir)
+    out = Path(args.out) if args.out else bag.parent / f"{bag.stem if bag.suffix else bag.name}_report"
+    params = load_params(args.config, node="identifier") if args.config else None
+    summary = write_report(bag, out, params)
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        print(f"report of {bag} in {out}/ (summary.md and figures)")
+    return 0

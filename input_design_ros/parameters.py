@@ -132,9 +132,10 @@ PARAMETERS: tuple[Param, ...] = (
     _p("lockstep_timeout_s", DOUBLE, 5.0, "lockstep: wall seconds to wait for a sample's command before "
        "the hold rule applies", (BRIDGE,), minimum=0.01),
     _p("startup_wait_s", DOUBLE, 30.0, "wall seconds to wait before the first sample for wait_for_subscribers "
-       "state subscribers and, in lockstep, a commander", (BRIDGE,), minimum=0.0, read_only=True),
-    _p("wait_for_subscribers", INTEGER, 0, "state subscribers to wait for before the first sample (e.g. "
-       "identifier, planner, recorder: 3)", (BRIDGE,), minimum=0, read_only=True),
+       "subscribers and, in lockstep, a commander", (BRIDGE, REPLAY), minimum=0.0, read_only=True),
+    _p("wait_for_subscribers", INTEGER, 0, "subscribers to wait for before the first sample (bridge: of the "
+       "state, e.g. identifier, planner, recorder: 3; replay: of any topic)", (BRIDGE, REPLAY), minimum=0,
+       read_only=True),
     _p("initial_flight.seconds", DOUBLE, 60.0, "stabilised, excited initial flight [s]", (BRIDGE, EXPERIMENT),
        minimum=0.0),
     _p("initial_flight.excitation", DOUBLE, 0.5, "its held random excitation, share of each input's limit",

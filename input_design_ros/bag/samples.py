@@ -1,0 +1,131 @@
+"""A recorded flight back into identification samples - the identifier node's path, offline.
+
+The state and input topics of a bag go, in log-time order, through the same
+:func:`~input_design_ros.pairing.select` and :class:`~input_design_ros.pairing.SamplePairer`
+the nodes use (the log time standing for the node's clock) into the same
+:class:`~input_design_ros.session.IdentificationSession`; the signals, trim and limits come
+from the params file where it gives them and from the bag's recorded ``aircraft/plant_info``
+otherwise.  So ``identify BAG`` reaches the estimate the identifier published live.
+Decoding the JointState bytes needs the ROS message modules (imported when called).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..config import resolve, session_settings, with_plant_info
+from ..pairing import SamplePairer, Settled, SignalMismatch, select
+from ..parameters import IDENTIFIER
+from ..session import IdentificationSession
+from .errors import BagError
+from .reader import BagReader, decode
+
+STATE_TOPIC = "/aircraft/state"
+INPUT_TOPIC = "/aircraft/applied_controls"
+PLANT_INFO_TOPIC = "/aircraft/plant_info"
+MODEL_TOPIC = "/input_design/model"
+
+
+@dataclass
+class BagSamples:
+    """What a bag gave: the session (every sample added), the pairer's counters, the recorded
+    plant description (or None), the last settled state x (n,) and the input applied before it
+    u (m,) (where a plan after the flight starts), and the settled states' stamps (ns)."""
+
+    session: IdentificationSession
+    counts: dict[str, int]
+    plant_info: dict | None
+    params: dict[str, Any]
+    last_state: np.ndarray | None = None
+    last_input: np.ndarray | None = None
+    stamps_ns: list[int] = field(default_factory=list)
+
+
+def _topic(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+def recorded_plant_info(reader: BagReader, topic: str = PLANT_INFO_TOPIC) -> dict | None:
+    """The last plant description recorded on ``topic`` (a YAML std_msgs/String), or None."""
+    info = None
+    for msg in reader.messages(topics=[topic]):
+        data = yaml.safe_load(decode(msg).data)
+        info = data if isinstance(data, dict) else info
+    return info
+
+
+def read_samples(path: str | Path, params: Mapping[str, Any] | None = None, state_topic: str = STATE_TOPIC,
+                 input_topic: str = INPUT_TOPIC, state_names=None, control_names=None) -> BagSamples:
+    """Pair a bag's states and inputs into a session (see the module docstring).
+
+    ``params``: flat identifier parameters (e.g. from ``load_params(cfg, "identifier")``);
+    ``state_names``/``control_names`` override the file's and the bag's.  Raises
+    :class:`BagError` for a bag without the topics, :class:`ConfigError` when the signals are
+    unknown.
+    """
+    state_topic, input_topic = _topic(state_topic), _topic(input_topic)
+    with BagReader(path) as reader:
+        topics = {t.name for t in reader.topics}
+        for t in (state_topic, input_topic):
+            if t not in topics:
+                raise BagError(f"{path} has no topic {t} (it has {', '.join(sorted(topics)) or 'none'}); "
+                               f"choose topics with --state-topic/--input-topic")
+        info = recorded_plant_info(reader) if PLANT_INFO_TOPIC in topics else None
+        merged = resolve(with_plant_info(dict(params or {}), info), IDENTIFIER)
+        if state_names:
+            merged["state_names"] = list(state_names)
+        if control_names:
+            merged["control_names"] = list(control_names)
+        merged = with_plant_info(merged, info)
+        session = IdentificationSession(session_settings(merged))
+        s = session.settings
+        pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
+                              max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
+        out = BagSamples(session, pairer.counts, info, merged)
+        mismatches = 0
+        for msg in reader.messages(topics=[state_topic, input_topic]):
+            js = decode(msg)
+            stamp = int(js.header.stamp.sec) * 1_000_000_000 + int(js.header.stamp.nanosec)
+            is_state = msg.topic == state_topic
+            try:
+                values = select(list(js.name), list(js.position), s.state_names if is_state else s.control_names)
+            except SignalMismatch:
+                mismatches += 1
+                continue
+            add = pairer.add_state if is_state else pairer.add_input
+            result = add(stamp, values, msg.log_time_ns)
+            if not isinstance(result, str):
+                _settle(out, result)
+        pairer.counts["unknown_names"] = mismatches
+    return out
+
+
+def _settle(out: BagSamples, settled: list[Settled]) -> None:
+    for st in settled:
+        if st.sample is not None:
+            sm = st.sample
+            out.session.add(sm.x, sm.u, sm.x_next, sm.stamp_ns)
+        out.last_state = st.x
+        out.last_input = st.u_prev
+        out.stamps_ns.append(st.stamp_ns)
+
+
+def recorded_models(path: str | Path, topic: str = MODEL_TOPIC) -> list[tuple[int, np.ndarray]]:
+    """Every ``[A B]`` the identifier published, as (log_time_ns, theta (n, n + m))."""
+    out = []
+    with BagReader(path) as reader:
+        if _topic(topic) not in {t.name for t in reader.topics}:
+            return out
+        for msg in reader.messages(topics=[_topic(topic)]):
+            m = decode(msg)
+            dims = {d.label: d.size for d in m.layout.dim}
+            theta = np.asarray(m.data, float)[m.layout.data_offset:].reshape(dims["state"], dims["regressor"])
+            out.append((msg.log_time_ns, theta))
+    return out
+

@@ -1,0 +1,219 @@
+"""planner: plans informative inputs each epoch and streams them, one command per sample.
+
+It keeps its own :class:`~input_design_ros.session.IdentificationSession`, fed by the same
+topics and the same pairing rule as the identifier (so its model is the identifier's, sample
+for sample, with no extra topic to wait for), and runs
+:class:`~input_design_ros.streaming.EpochStreamer`: every settled state gets an answer on
+``aircraft/controls`` (a command, or a *release* - a JointState with names and no values - when
+excitation is off), and the plan for epoch e+1 is solved on a worker thread while epoch e
+flies.  When a plan starts it is published on ``input_design/plan`` and
+``input_design/predicted`` (JointTrajectory, latched, stamped with the sim time of the first
+sample) with its figures on ``input_design/epoch`` and ``/diagnostics``.
+
+Services ``~/enable`` (SetBool: excitation on/off) and ``~/replan`` (Trigger).  Parameters
+``method`` and ``enabled`` may be changed live.
+"""
+
+from __future__ import annotations
+
+import queue
+import traceback
+from concurrent.futures import ThreadPoolExecutor
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from ..config import ConfigError, method_param, plan_settings
+from ..parameters import PLANNER
+from ..streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
+from . import messages as M
+from .ros_params import declare
+from .runtime import run
+from .sample_stream import SampleStream
+
+SUMMARY = "Plan informative inputs every epoch (SDP/LP/Frank-Wolfe or a baseline) and stream them."
+STATUS_NAME = "input_design: planner"
+
+
+class Planner(Node):
+    def __init__(self):
+        super().__init__(PLANNER)
+        self.params = declare(self, PLANNER)
+        self.method = method_param(self.params)
+        self.streamer: EpochStreamer | None = None
+        self.pub_cmd = self.create_publisher(JointState, M.COMMANDS, M.STREAM_QOS)
+        self.pub_plan = self.create_publisher(JointTrajectory, M.PLAN, M.LATCHED_QOS)
+        self.pub_pred = self.create_publisher(JointTrajectory, M.PREDICTED, M.LATCHED_QOS)
+        self.pub_epoch = self.create_publisher(JointState, M.EPOCH, M.VIEW_QOS)
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, M.DIAGNOSTICS, M.VIEW_QOS)
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner_solve")
+        self._solved: queue.Queue = queue.Queue()
+        self._wake = self.create_guard_condition(self._drain_solved)
+        self._stale = False
+        self.last_error = ""
+        self.stream = SampleStream(self, self.params, self._on_settled, on_ready=self._start)
+        self.create_service(SetBool, "~/enable", self._enable)
+        self.create_service(Trigger, "~/replan", self._replan)
+        self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(self._on_params)
+
+    # -- setup --------------------------------------------------------------------------------
+    def _start(self) -> None:
+        s = self.stream.session.settings
+        try:
+            settings = plan_settings(self.stream.merged_params, s.state_names, s.control_names, dt=s.dt)
+        except ConfigError as exc:
+            self.last_error = str(exc)
+            self.get_logger().error(f"cannot plan: {exc}")
+            return
+        lockstep = (self.stream.info or {}).get("mode") == "lockstep"
+        self.streamer = EpochStreamer(self.stream.session, settings, self.method, self._submit, lockstep=lockstep,
+                                      max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"])
+        self.get_logger().info(
+            f"{self.method}: {settings.horizon_steps}-sample epochs ({settings.horizon_steps * s.dt:g} s)"
+            f"{', lockstep' if lockstep else ''}; excitation {'on' if self.params['enabled'] else 'off'}")
+
+    def _on_params(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "method":
+                try:
+                    self.method = method_param({"method": p.value})
+                except ConfigError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                if self.streamer is not None:
+                    self.streamer.method = self.method
+            elif p.name == "enabled" and self.streamer is not None:
+                self.streamer.set_enabled(bool(p.value))
+        return SetParametersResult(successful=True)
+
+    # -- the stream ---------------------------------------------------------------------------
+    def _on_settled(self, settled) -> None:
+        self._stale = False
+        if self.streamer is None:
+            return
+        self._send(self.streamer.on_settled(settled))
+
+    def _send(self, reply: Reply | None) -> None:
+        if reply is None:
+            return
+        names = self.stream.session.settings.control_names
+        if reply.kind == COMMAND:
+            self.pub_cmd.publish(M.joint_state(reply.stamp_ns, names, reply.u))
+        elif reply.kind == RELEASE:
+            self.pub_cmd.publish(M.joint_state(reply.stamp_ns, names, None))
+        if reply.started is not None:
+            self._announce(reply.started)
+
+    def _announce(self, record) -> None:
+        s = self.stream.session.settings
+        plan = record.plan
+        self.pub_plan.publish(M.trajectory(record.start_stamp_ns, s.control_names, plan.u, s.dt))
+        self.pub_pred.publish(M.trajectory(record.start_stamp_ns, s.state_names, plan.x, s.dt))
+        figures = {"epoch": record.epoch, "solve_time_s": record.solve_time_s, "iterations": record.iterations,
+                   "predicted_trace_gamma": record.predicted_trace_gamma,
+                   "trace_gamma": record.trace_gamma_at_launch, "rmse": record.rmse_at_launch,
+                   "samples": record.samples_at_launch, "late_samples": record.late_samples}
+        self.pub_epoch.publish(M.figures(record.start_stamp_ns, figures))
+        self._publish_diagnostics()
+        late = f", {record.late_samples} samples late" if record.late_samples else ""
+        self.get_logger().info(
+            f"epoch {record.epoch} t={record.start_stamp_ns / 1e9:.1f} s {record.method} {record.status}: "
+            f"tr Gamma {record.trace_gamma_at_launch:.4g} -> {record.predicted_trace_gamma:.4g} predicted, "
+            f"RMSE {record.rmse_at_launch:.4g}, solve {record.solve_time_s:.3f} s{late}"
+            + (f" ({record.message})" if record.message else ""))
+
+    # -- the worker -----------------------------------------------------------------------------
+    def _submit(self, request: SolveRequest) -> None:
+        future = self._pool.submit(self._solve, request)
+        future.add_done_callback(lambda f: (self._solved.put((request, f)), self._wake.trigger()))
+
+    def _solve(self, request: SolveRequest):
+        return self.stream.session.plan(self.streamer.method, self.streamer.settings, request.x0, request.u_prev,
+                                        warm_start=request.warm_start, snapshot=request.snapshot)
+
+    def _drain_solved(self) -> None:
+        while True:
+            try:
+                request, future = self._solved.get_nowait()
+            except queue.Empty:
+                return
+            plan, error = None, ""
+            exc = future.exception()
+            if exc is None:
+                plan = future.result()
+            else:
+                error = f"{type(exc).__name__}: {exc}"
+                self.get_logger().error(f"the solve for epoch {request.epoch} raised {error}; holding\n"
+                                        + "".join(traceback.format_exception(exc)[-3:]))
+            if self.streamer is not None:
+                self._send(self.streamer.on_solved(request, plan, error))
+
+    # -- services, figures -----------------------------------------------------------------------
+    def _enable(self, request, response):
+        if self.streamer is None:
+            response.success, response.message = False, "not ready: " + (self.last_error or "no vehicle yet")
+            return response
+        self.streamer.set_enabled(request.data)
+        response.success, response.message = True, f"excitation {'on' if request.data else 'off'}"
+        return response
+
+    def _replan(self, request, response):
+        if self.streamer is None:
+            response.success, response.message = False, "not ready: " + (self.last_error or "no vehicle yet")
+            return response
+        self.streamer.replan()
+        response.success, response.message = True, "the current plan is dropped; replanning from the next state"
+        return response
+
+    def _tick(self) -> None:
+        silent = self.stream.silent_for()
+        if silent is not None and silent > self.params["stale_after_s"] and not self._stale:
+            self._stale = True
+            self.get_logger().warning(f"no state for {silent:.1f} s: the vehicle is silent; streaming stopped")
+            if self.streamer is not None:
+                self.streamer.on_stale()
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        values: dict = dict(self.stream.counts())
+        level, message = M.OK, "streaming"
+        st = self.streamer
+        if st is None:
+            level, message = M.WARN, self.last_error or "waiting for the vehicle's plant_info"
+        else:
+            values.update({f"{k}_total": v for k, v in st.counts.items()})
+            values["method"] = st.method
+            values["enabled"] = st.enabled
+            if st.records:
+                r = st.records[-1]
+                values.update(epoch=r.epoch, status=r.status, solve_time_s=r.solve_time_s,
+                              iterations=r.iterations, predicted_trace_gamma=r.predicted_trace_gamma,
+                              trace_gamma=r.trace_gamma_at_launch, rmse=r.rmse_at_launch,
+                              late_samples=r.late_samples)
+                if not r.feasible:
+                    level, message = M.WARN, f"epoch {r.epoch}: {r.status} {r.message}".strip()
+            elif not st.enabled:
+                message = "excitation off"
+            else:
+                message = "collecting the first samples"
+        if self._stale:
+            level, message = M.STALE, "vehicle silent"
+        self.pub_diag.publish(M.diagnostics(self.get_clock().now().nanoseconds, STATUS_NAME, level, message,
+                                            values))
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._publish_diagnostics()
+
+
+def main(args=None) -> int:
+    return run(PLANNER, "planner", SUMMARY, Planner, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+

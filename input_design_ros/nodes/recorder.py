@@ -1,0 +1,168 @@
+"""recorder: every message of the graph (or a chosen set) into a rosbag2 MCAP bag.
+
+Discovers topics every ``discovery_period_s`` (topics that appear later are picked up),
+subscribes ``raw=True`` with a QoS matched to what the publishers offer (reliable /
+transient-local only when every publisher offers it, so latched topics come with their
+history), and writes the exact received bytes with ``log_time`` = receive time (the node's
+clock: sim time under ``use_sim_time``) and ``publish_time`` = the middleware's source
+timestamp.  A chunk is closed at least every ``flush_period_s``, so a killed recorder loses at
+most that much; SIGINT/SIGTERM close the bag with every received message in it.
+
+One clear line for a bag path that exists, a disk that fills or a topic whose type cannot be
+resolved; the other topics go on being recorded.  Messages the middleware reports lost are
+counted per topic on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+from datetime import datetime
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+
+from ..bag import BagError, BagExistsError, BagWriteError, BagWriter, qos_to_dict, subscription_qos
+from ..bag.msgdefs import hash_to_str, message_class
+from ..config import ConfigError
+from ..parameters import RECORDER
+from . import messages as M
+from .ros_params import declare
+from .runtime import run
+
+SUMMARY = "Record topics to a rosbag2-layout MCAP bag (ros2 bag info/play and Foxglove read it)."
+STATUS_NAME = "input_design: recorder"
+
+
+def default_bag_path() -> Path:
+    return Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S") / "bag"
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__(RECORDER)
+        p = declare(self, RECORDER)
+        self.params = p
+        path = Path(p["bag_path"]) if p["bag_path"] else default_bag_path()
+        try:
+            self.writer = BagWriter(path, compression=p["compression"], flush_period_s=p["flush_period_s"],
+                                    split_max_bytes=p["split_max_bytes"] or None,
+                                    split_max_duration_s=p["split_max_duration_s"] or None,
+                                    custom_data={"recorded_by": "input_design_ros recorder"})
+        except BagExistsError as exc:
+            raise ConfigError(str(exc)) from None
+        except OSError as exc:
+            raise ConfigError(f"cannot create the bag {path}: {exc.strerror}") from None
+        self.path = path
+        self._only = set(p["topics"])
+        self._regex = re.compile(p["topics_regex"]) if p["topics_regex"] else None
+        self._exclude = re.compile(p["exclude_regex"]) if p["exclude_regex"] else None
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self.lost: dict[str, int] = {}
+        self._lock = threading.Lock()  # the writer is shared by callbacks and timers
+        self._write_error_said = False
+        self.sim_time = self.get_parameter("use_sim_time").value
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, M.DIAGNOSTICS, M.VIEW_QOS)
+        self.create_timer(p["discovery_period_s"], self._discover, clock=steady)
+        self.create_timer(min(1.0, p["flush_period_s"]), self._flush, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.get_logger().info(f"recording to {path}")
+        self._discover()
+
+    # -- topics ------------------------------------------------------------------------------
+    def _wanted(self, topic: str) -> bool:
+        if self._exclude is not None and self._exclude.search(topic):
+            return False
+        if not self._only and self._regex is None:
+            return True
+        return topic in self._only or (self._regex is not None and self._regex.search(topic) is not None)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # nothing to match QoS against yet; look again next time
+            type_name = types[0]
+            if len(types) > 1:
+                self.get_logger().warning(f"{topic} has several types {types}; recording {type_name}")
+            try:
+                cls = message_class(type_name)
+            except (BagError, ImportError, AttributeError, ValueError) as exc:
+                self._skip(topic, f"its type {type_name} cannot be resolved here ({exc})")
+                continue
+            offered = [qos_to_dict(info.qos_profile) for info in publishers]
+            type_hash = hash_to_str(getattr(publishers[0], "topic_type_hash", None))
+            with self._lock:
+                try:
+                    self.writer.add_topic(topic, type_name, offered, type_hash=type_hash or None)
+                except BagError as exc:
+                    self._skip(topic, str(exc))
+                    continue
+            events = SubscriptionEventCallbacks(message_lost=lambda info, t=topic: self._on_lost(t, info))
+            self._subs[topic] = self.create_subscription(
+                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info),
+                subscription_qos(offered), raw=True, event_callbacks=events)
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().error(f"not recording {topic}: {why}")
+
+    # -- messages ------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        received = info.get("received_timestamp") or 0
+        log_time = self.get_clock().now().nanoseconds if self.sim_time or not received else received
+        publish_time = info.get("source_timestamp") or log_time
+        with self._lock:
+            try:
+                self.writer.write(topic, data, log_time, publish_time)
+            except BagWriteError as exc:
+                if not self._write_error_said:
+                    self._write_error_said = True
+                    self.get_logger().error(f"{exc}; later messages are counted as dropped")
+
+    def _on_lost(self, topic: str, info) -> None:
+        self.lost[topic] = self.lost.get(topic, 0) + int(info.total_count_change)
+
+    def _flush(self) -> None:
+        with self._lock:
+            try:
+                self.writer.flush()
+            except BagWriteError as exc:
+                if not self._write_error_said:
+                    self._write_error_said = True
+                    self.get_logger().error(str(exc))
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            stats = self.writer.stats
+        values = {"topics": len(self._subs), "messages": stats.messages, "bytes": stats.bytes,
+                  "files": len(stats.files), "dropped": stats.dropped, "lost": sum(self.lost.values()),
+                  "skipped_topics": len(self._skipped), "path": str(self.path)}
+        values.update({f"lost {t}": n for t, n in self.lost.items() if n})
+        level = M.ERROR if stats.error else (M.WARN if self._skipped or any(self.lost.values()) else M.OK)
+        message = str(stats.error) if stats.error else "recording"
+        self.pub_diag.publish(M.diagnostics(self.get_clock().now().nanoseconds, STATUS_NAME, level, message,
+                                            values))
+
+    def close(self) -> None:
+        with self._lock:
+            stats = self.writer.close()
+        lost = sum(self.lost.values())
+        self.get_logger().info(f"closed {self.path}: {stats.messages} messages on {len(stats.topics)} topics, "
+                               f"{stats.bytes / 1e6:.2f} MB" + (f", {lost} lost in transport" if lost else "")
+                               + (f", {stats.dropped} dropped after a write error" if stats.dropped else ""))
+
+
+def main(args=None) -> int:
+    return run(RECORDER, "recorder", SUMMARY, Recorder, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,77 @@
+"""The ``main()`` every node shares: init, ``--help``, spin, a clean stop on SIGINT/SIGTERM.
+
+SIGINT and SIGTERM raise ``KeyboardInterrupt`` in the spinning thread; ``close()`` then runs
+while the context is still up (the recorder closes its bag there, the identifier publishes its
+last model), and the process exits 0.  A config mistake is one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..config import ConfigError
+from ..identification import DataError
+from ..parameters import params_for
+from ..plants.base import PlantConfigError
+from ..plants.jsbsim_plant import TrimError
+
+# Mistakes a user fixes in the params file: one line, exit status 2.
+_USER_ERRORS = (ConfigError, DataError, PlantConfigError, TrimError)
+
+
+def usage(executable: str, node_kind: str, summary: str) -> str:
+    lines = [f"usage: ros2 run input_design_ros {executable} [--ros-args --params-file FILE.yaml "
+             f"[-p name:=value] [-r from:=to]]", "", summary, "", "parameters:"]
+    for p in params_for(node_kind):
+        default = "(none)" if p.default is None else repr(p.default)
+        lines.append(f"  {p.name:<28} {p.kind:<9} default {default:<14} {p.description}")
+    return "\n".join(lines)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def run(node_kind: str, executable: str, summary: str, factory: Callable, args=None, threads: int = 1) -> int:
+    """Create the node with ``factory()`` and spin it until shutdown; returns the exit status."""
+    argv = list(sys.argv[1:] if args is None else args)
+    user_args = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in user_args or "--help" in user_args:
+        print(usage(executable, node_kind, summary))
+        return 0
+    # Our own handlers, not rclpy's: rclpy's would shut the context down before close() runs,
+    # and a node's last words (the recorder's summary, the identifier's final model) need it.
+    rclpy.init(args=[executable, *argv], signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+        executor.add_node(node)
+        finished = getattr(node, "finished", None)  # a node that ends by itself sets it
+        while rclpy.ok(context=node.context) and not (finished is not None and finished.is_set()):
+            executor.spin_once(timeout_sec=0.1)  # wakes often enough to notice a signal
+    except (ConfigError, ValueError, RuntimeError) as exc:
+        if not isinstance(exc, _USER_ERRORS):
+            raise
+        print(f"{executable}: error: {exc}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            status = status or getattr(node, "exit_status", 0)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

@@ -1,0 +1,142 @@
+"""The identifier's and the planner's shared input side: subscribe the vehicle's state and
+applied inputs, learn the signals (from the params file or the vehicle's ``plant_info``), and
+turn messages into settled samples with the one pairing rule.
+
+Messages that cannot be used are rejected and counted by reason (names that do not cover the
+configured signals, NaN, sizes, stamps out of order / duplicated / off the grid / from the
+future); none of them stops the node.  ``silent_for()`` tells how long (wall clock) since the
+last state arrived, for stale-vehicle detection.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
+from ..pairing import SamplePairer, Settled, SignalMismatch, select
+from ..session import IdentificationSession
+from . import messages as M
+
+UNKNOWN_NAMES = "unknown_names"
+
+
+class SampleStream:
+    """Owns the session and pairer of a node; ``on_settled(settled)`` is called for every
+    settled state after its sample (if any) was added to the session."""
+
+    def __init__(self, node: Node, params: dict, on_settled: Callable[[Settled], None],
+                 on_ready: Callable[[], None] | None = None):
+        self.node = node
+        self.params = params
+        self.on_settled = on_settled
+        self.on_ready = on_ready
+        self.info: dict | None = None
+        self.session: IdentificationSession | None = None
+        self.pairer: SamplePairer | None = None
+        self.name_mismatches = 0
+        self.waiting_for_info = 0
+        self.last_error = ""
+        self._last_state_wall: float | None = None
+        # Inputs first: when both are waiting, rclpy's executor takes them in creation order,
+        # so a state usually finds the input of the sample it closes already there.
+        node.create_subscription(JointState, M.APPLIED, self._on_input, M.STREAM_QOS)
+        node.create_subscription(JointState, M.STATE, self._on_state, M.STREAM_QOS)
+        node.create_subscription(String, M.PLANT_INFO, self._on_info, M.LATCHED_QOS)
+        self._try_start()
+
+    # -- setup -------------------------------------------------------------------------------
+    def _on_info(self, msg: String) -> None:
+        try:
+            self.info = M.parse_yaml_string(msg)
+        except ValueError as exc:
+            self.node.get_logger().error(f"{M.PLANT_INFO} is not a YAML mapping ({exc}); ignored")
+            return
+        if self.session is None:
+            self._try_start()
+
+    @property
+    def merged_params(self) -> dict:
+        return with_plant_info(self.params, self.info)
+
+    def _try_start(self) -> None:
+        merged = self.merged_params
+        if missing_plant_info(merged):
+            return
+        try:
+            s = session_settings(merged)
+        except ConfigError as exc:
+            self.last_error = str(exc)
+            self.node.get_logger().error(f"cannot identify: {exc}")
+            return
+        self.session = IdentificationSession(s)
+        self.pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
+                                   max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
+        self.node.get_logger().info(
+            f"identifying {s.n} states ({', '.join(s.state_names)}) from {s.m} inputs "
+            f"({', '.join(s.control_names)}) at dt {s.dt:g} s; first fit after {s.min_samples} samples")
+        if self.on_ready is not None:
+            self.on_ready()
+
+    # -- messages ----------------------------------------------------------------------------
+    def _now(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def _on_state(self, msg: JointState) -> None:
+        self._last_state_wall = time.monotonic()
+        if self.session is None:
+            self.waiting_for_info += 1
+            return
+        stamp, names, values = M.named_values(msg)
+        try:
+            x = select(names, values, self.session.settings.state_names)
+        except SignalMismatch as exc:
+            self._mismatch("state", exc)
+            return
+        self._handle(self.pairer.add_state(stamp, x, self._now()), "state")
+
+    def _on_input(self, msg: JointState) -> None:
+        if self.session is None:
+            return
+        stamp, names, values = M.named_values(msg)
+        try:
+            u = select(names, values, self.session.settings.control_names)
+        except SignalMismatch as exc:
+            self._mismatch("input", exc)
+            return
+        self._handle(self.pairer.add_input(stamp, u, self._now()), "input")
+
+    def _handle(self, result, kind: str) -> None:
+        if isinstance(result, str):
+            self.node.get_logger().warning(f"{kind} rejected: {result}", throttle_duration_sec=5.0)
+            return
+        for settled in result:
+            if settled.sample is not None:
+                s = settled.sample
+                self.session.add(s.x, s.u, s.x_next, s.stamp_ns)
+            self.on_settled(settled)
+
+    def _mismatch(self, kind: str, exc: Exception) -> None:
+        self.name_mismatches += 1
+        self.node.get_logger().warning(f"{kind} rejected: {exc}", throttle_duration_sec=5.0)
+
+    # -- figures ------------------------------------------------------------------------------
+    def silent_for(self) -> float | None:
+        """Wall seconds since the last state message (None: never had one)."""
+        return None if self._last_state_wall is None else time.monotonic() - self._last_state_wall
+
+    def counts(self) -> dict[str, int]:
+        out = dict(self.pairer.counts) if self.pairer is not None else {}
+        out[UNKNOWN_NAMES] = self.name_mismatches
+        out["rejected"] = (self.pairer.rejected() if self.pairer is not None else 0) + self.name_mismatches
+        out["waiting_for_plant_info"] = self.waiting_for_info
+        return out
+
+    def reset(self) -> None:
+        if self.session is not None:
+            self.session.reset()
+            self.pairer.reset()

@@ -1,0 +1,96 @@
+"""Real nodes as real processes for the graph tests (no mocks): start, watch, stop, read logs.
+
+Each test gets its own DDS domain from the ``ros_env`` fixture; processes inherit it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import rclpy
+
+from input_design_ros.graph import CONFIG_DIR, NodeSpec
+
+MODULES = {
+    "sim_bridge": "input_design_ros.nodes.sim_bridge",
+    "identifier": "input_design_ros.nodes.identifier",
+    "planner": "input_design_ros.nodes.planner",
+    "recorder": "input_design_ros.nodes.recorder",
+    "replay": "input_design_ros.nodes.replay",
+}
+LINEAR = CONFIG_DIR / "example.yaml"
+
+
+class Graph:
+    """Processes of one test.  ``close()`` kills whatever is left (always call it)."""
+
+    def __init__(self, env: dict, folder: Path, params_file: Path = LINEAR):
+        self.env = {**os.environ, **env, "PYTHONUNBUFFERED": "1"}
+        self.folder = folder
+        self.params_file = params_file
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs: dict[str, Path] = {}
+
+    def start(self, name: str, executable: str | None = None, **overrides) -> subprocess.Popen:
+        executable = executable or name
+        spec = NodeSpec(executable, MODULES[executable], overrides)
+        log = self.folder / f"{name}.log"
+        self._logs[name] = log
+        with open(log, "ab") as f:
+            proc = subprocess.Popen(spec.command(self.params_file), stdout=f, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, env=self.env)
+        self.procs[name] = proc
+        return proc
+
+    def log(self, name: str) -> str:
+        return self._logs[name].read_text(errors="replace")
+
+    def wait(self, name: str, timeout: float, spin=None) -> int:
+        """Wait for a process to end by itself; ``spin(seconds)`` keeps a test node listening."""
+        proc = self.procs[name]
+        end = time.monotonic() + timeout
+        while proc.poll() is None:
+            if time.monotonic() > end:
+                raise AssertionError(f"{name} still running after {timeout:.0f} s; its log:\n{self.log(name)}")
+            spin(0.05) if spin is not None else time.sleep(0.05)
+        return proc.returncode
+
+    def stop(self, name: str, sig=signal.SIGINT, timeout: float = 20.0, spin=None) -> int:
+        proc = self.procs[name]
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        return self.wait(name, timeout, spin)
+
+    def alive(self, name: str) -> bool:
+        return self.procs[name].poll() is None
+
+    def close(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+
+
+def spinner(node):
+    """spin(seconds) for a test-process node."""
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    return spin
+
+
+def spin_until(spin, done, timeout: float, what: str, logs=None) -> None:
+    end = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > end:
+            tail = f"\n{logs()}" if logs else ""
+            raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}{tail}")
+        spin(0.05)
+

@@ -1,0 +1,125 @@
+"""The graph as a user runs it: real node processes over real DDS, in fast (lockstep) mode on
+the known linear plant, every message recorded; then the bag read back offline."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from ros_graph import LINEAR, Graph
+
+from input_design_ros.bag import BagReader, decode
+from input_design_ros.bag.samples import read_samples, recorded_models
+from input_design_ros.config import command_limits, load_params, with_plant_info
+from input_design_ros.examples import two_mass_model
+from input_design_ros.identification import fit_least_squares
+from input_design_ros.limits import within
+
+DURATION = 20.0  # simulated seconds: 6 s initial flight, then 30-sample epochs at 10 Hz
+DT_NS = 100_000_000
+
+
+def private_env(folder) -> dict:
+    """What the ros_env fixture sets, for module-scoped flights."""
+    return {"ROS_DOMAIN_ID": str(random.SystemRandom().randint(1, 101)),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+            "ROS_LOG_DIR": str(folder / "ros_log")}
+
+
+def fly(graph: Graph, folder, seed: int = 0, duration: float = DURATION):
+    """recorder, identifier, planner, then the lockstep bridge for ``duration``; stop in order."""
+    graph.start("recorder", use_sim_time=True, bag_path=str(folder / "bag"))
+    graph.start("identifier", use_sim_time=True, save_dir=str(folder))
+    graph.start("planner", use_sim_time=True, seed=seed)
+    graph.start("sim_bridge", mode="lockstep", duration_s=duration, seed=seed, wait_for_subscribers=3)
+    assert graph.wait("sim_bridge", 120) == 0, graph.log("sim_bridge")
+    for name in ("planner", "identifier", "recorder"):
+        assert graph.stop(name) == 0, graph.log(name)
+    return folder / "bag"
+
+
+def flight(folder, seed=0):
+    graph = Graph(private_env(folder), folder)
+    try:
+        return fly(graph, folder, seed), graph
+    finally:
+        graph.close()
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """One recorded fast flight shared by the tests that only read it."""
+    return flight(tmp_path_factory.mktemp("flight"))
+
+
+def joint_states(bag, topic):
+    out = []
+    with BagReader(bag) as reader:
+        for msg in reader.messages(topics=[topic]):
+            js = decode(msg)
+            out.append((js.header.stamp.sec * 10**9 + js.header.stamp.nanosec, list(js.name), np.array(js.position)))
+    return out
+
+
+def last_status(bag, name):
+    last = None
+    with BagReader(bag) as reader:
+        for msg in reader.messages(topics=["/diagnostics"]):
+            for s in decode(msg).status:
+                if s.name == name:
+                    last = {kv.key: kv.value for kv in s.values}
+    return last
+
+
+def test_the_loop_closes_and_the_estimate_converges_to_the_truth(flown):
+    bag, graph = flown
+    assert "epoch 3" in graph.log("planner"), graph.log("planner")
+    models = recorded_models(bag)
+    assert len(models) > 100
+    truth = np.hstack(two_mass_model())
+    # 200 samples of the noisy (sigma 0.01) plant: within a few standard errors of the truth,
+    # and closer than the first fit.
+    assert np.max(np.abs(models[-1][1] - truth)) < 0.05
+    assert np.abs(models[-1][1] - truth).mean() < np.abs(models[0][1] - truth).mean()
+
+
+def test_no_streamed_command_leaves_its_limits(flown):
+    bag, _ = flown
+    applied = {stamp: u for stamp, _, u in joint_states(bag, "/aircraft/applied_controls")}
+    commands = [c for c in joint_states(bag, "/aircraft/controls") if c[2].size]  # not the releases
+    assert len(commands) > 100
+    info = {"u_min": [-1.0, -1.0], "u_max": [1.0, 1.0]}  # the example plant's own limits
+    lo, hi, delta = command_limits(with_plant_info(load_params(LINEAR, "planner"), info), ["f1", "f2"], 0.1)
+    for stamp, names, u in commands:
+        assert names == ["f1", "f2"]
+        assert within(u, applied.get(stamp - DT_NS), lo, hi, delta), (stamp, u, applied.get(stamp - DT_NS))
+    # ... and the bridge, which checks every command it receives against the same limits, agrees.
+    bridge = last_status(bag, "input_design: sim_bridge")
+    assert int(bridge["commands_outside_limits"]) == 0 and int(bridge["received"]) > 100
+    assert int(bridge["watchdog_takeovers"]) == 0 and int(bridge["commands_rejected"]) == 0
+
+
+def test_identify_bag_equals_the_identifiers_last_published_model(flown):
+    bag, _ = flown
+    got = read_samples(bag)
+    est = got.session.estimate()
+    live = recorded_models(bag)[-1][1]
+    np.testing.assert_allclose(est.theta, live, rtol=1e-9, atol=1e-12)
+    # The online estimate equals a batch QR fit of the samples it accepted, in its coordinates.
+    data = got.session.data()
+    sc = est.scaling
+    batch = fit_least_squares(sc.x(data["X"]), sc.u(data["U"]), sc.x(data["Xnext"]))
+    np.testing.assert_allclose(np.hstack(sc.model_to_data(batch.A, batch.B)), live, rtol=1e-9, atol=1e-12)
+    assert got.counts["samples"] == data["X"].shape[1] == int(round(DURATION / 0.1))
+    assert last_status(bag, "input_design: identifier")["rejected"] == "0"
+
+
+def test_two_fast_runs_with_the_same_seed_fly_the_same_states(flown, tmp_path):
+    bag, _ = flown
+    again, _ = flight(tmp_path, seed=0)
+    a, b = joint_states(bag, "/aircraft/state"), joint_states(again, "/aircraft/state")
+    assert len(a) == len(b) == int(round(DURATION / 0.1)) + 1
+    for (sa, na, xa), (sb, nb, xb) in zip(a, b):
+        assert sa == sb and na == nb
+        np.testing.assert_array_equal(xa, xb)
