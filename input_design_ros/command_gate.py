@@ -79,29 +79,30 @@ class CommandGate:
         Returns ACCEPTED, RELEASE or the rejection reason (``last_reason`` says more)."""
         self.counts["received"] += 1
         stamp_ns = int(stamp_ns)
+        u = None
+        if len(values) > 0:  # what it says first, then when it says it
+            unknown = [n for n in names if n not in self._index]
+            if unknown:
+                return self._reject(UNKNOWN_NAMES, f"unknown control(s) {', '.join(unknown)}; "
+                                                   f"controls are {', '.join(self.control_names)}")
+            if len(names) != len(values) or len(set(names)) != len(names) or len(names) != len(self.control_names):
+                return self._reject(WRONG_SIZE, f"{len(names)} names, {len(values)} values; expected each of "
+                                                f"{', '.join(self.control_names)} once")
+            u = np.empty(len(self.control_names))
+            for name, value in zip(names, values):
+                u[self._index[name]] = value
+            if not np.all(np.isfinite(u)):
+                return self._reject(NOT_FINITE, "NaN/inf value")
         if stamp_ns > now_ns + self.max_future_s * 1e9:
             return self._reject(FUTURE, f"stamped {(stamp_ns - now_ns) / 1e9:.3f} s ahead of the vehicle")
         if now_ns - stamp_ns > self.watchdog_ns:
             return self._reject(STALE, f"{(now_ns - stamp_ns) / 1e9:.3f} s old (watchdog {self.watchdog_ns / 1e9:g} s)")
         if self._newest is not None and stamp_ns < self._newest.stamp_ns:
             return self._reject(OUT_OF_ORDER, "older than the newest command")
-        if len(values) == 0:
-            self._newest = _Command(stamp_ns, None)
+        self._newest = _Command(stamp_ns, u)
+        if u is None:
             self.counts["releases"] += 1
             return RELEASE
-        unknown = [n for n in names if n not in self._index]
-        if unknown:
-            return self._reject(UNKNOWN_NAMES, f"unknown control(s) {', '.join(unknown)}; "
-                                               f"controls are {', '.join(self.control_names)}")
-        if len(names) != len(values) or len(set(names)) != len(names) or len(names) != len(self.control_names):
-            return self._reject(WRONG_SIZE, f"{len(names)} names, {len(values)} values; expected each of "
-                                            f"{', '.join(self.control_names)} once")
-        u = np.empty(len(self.control_names))
-        for name, value in zip(names, values):
-            u[self._index[name]] = value
-        if not np.all(np.isfinite(u)):
-            return self._reject(NOT_FINITE, "NaN/inf value")
-        self._newest = _Command(stamp_ns, u)
         return ACCEPTED
 
     def has_reply_for(self, sample_stamp_ns: int) -> bool:

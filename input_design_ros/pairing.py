@@ -42,6 +42,9 @@ OFF_GRID = "off_grid"
 FUTURE = "future"
 MALFORMED = "malformed"
 NO_INPUT = "no_input"
+# Not the pairer's own: a message whose names or lengths do not cover the configured signals
+# (counted by whoever calls select()).
+NAME_MISMATCH = "name_mismatch"
 REJECT_REASONS = (DUPLICATE, OUT_OF_ORDER, OFF_GRID, FUTURE, MALFORMED)
 
 

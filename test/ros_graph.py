@@ -94,3 +94,49 @@ def spin_until(spin, done, timeout: float, what: str, logs=None) -> None:
             raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}{tail}")
         spin(0.05)
 
+
+
+class Probe:
+    """A listening node in the test process: diagnostics by node, states and commands seen."""
+
+    def __init__(self, context):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from input_design_ros.nodes import messages as M
+
+        self.node = rclpy.create_node("test_probe", context=context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.status: dict[str, dict] = {}
+        self.levels: dict[str, bytes] = {}
+        self.states: list[tuple[int, list]] = []
+        self.commands: list[tuple[int, list]] = []
+        self.models: list = []
+        n = self.node
+        n.create_subscription(DiagnosticArray, M.DIAGNOSTICS, self._diag, M.VIEW_QOS)
+        n.create_subscription(JointState, M.STATE, lambda m: self.states.append(M.named_values(m)[::2]),
+                              M.STREAM_QOS)
+        n.create_subscription(JointState, M.COMMANDS, lambda m: self.commands.append(M.named_values(m)[::2]),
+                              M.STREAM_QOS)
+        n.create_subscription(Float64MultiArray, M.MODEL, lambda m: self.models.append(M.model_matrix(m)),
+                              M.LATCHED_QOS)
+
+    def _diag(self, msg) -> None:
+        for s in msg.status:
+            self.status[s.name.split(": ")[-1]] = {kv.key: kv.value for kv in s.values}
+            self.levels[s.name.split(": ")[-1]] = s.level
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def value(self, node: str, key: str, default=None):
+        v = self.status.get(node, {}).get(key)
+        return default if v is None else float(v)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()

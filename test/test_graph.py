@@ -4,6 +4,7 @@ the known linear plant, every message recorded; then the bag read back offline."
 from __future__ import annotations
 
 import random
+import time
 
 import numpy as np
 import pytest
@@ -123,3 +124,51 @@ def test_two_fast_runs_with_the_same_seed_fly_the_same_states(flown, tmp_path):
     for (sa, na, xa), (sb, nb, xb) in zip(a, b):
         assert sa == sb and na == nb
         np.testing.assert_array_equal(xa, xb)
+
+
+def test_replay_into_an_identifier_reaches_the_live_estimate(flown, tmp_path):
+    """The recorded state, inputs and plant description, replayed on /clock at 4x into a fresh
+    identifier: it ends where the live identifier ended."""
+    bag, _ = flown
+    graph = Graph(private_env(tmp_path), tmp_path)
+    try:
+        graph.start("identifier", use_sim_time=True)
+        graph.start("recorder", use_sim_time=True, bag_path=str(tmp_path / "bag"), topics_regex="^/input_design/model$")
+        graph.start("replay", bag_path=str(bag), rate=4.0, wait_for_subscribers=1,
+                    topics="[/aircraft/state, /aircraft/applied_controls, /aircraft/plant_info]")
+        assert graph.wait("replay", 60) == 0, graph.log("replay")
+        for name in ("identifier", "recorder"):
+            assert graph.stop(name) == 0, graph.log(name)
+    finally:
+        graph.close()
+    replayed = recorded_models(tmp_path / "bag")[-1][1]
+    np.testing.assert_allclose(replayed, recorded_models(bag)[-1][1], rtol=1e-9, atol=1e-12)
+    assert "replayed 402 messages" in graph.log("replay")  # 201 states, 200 inputs, 1 plant_info
+
+
+@pytest.mark.parametrize("executable", ["sim_bridge", "identifier", "planner", "recorder", "replay"])
+def test_every_node_starts_from_a_params_file_and_stops_cleanly(executable, flown, tmp_path):
+    bag, _ = flown
+    extra = {"recorder": {"bag_path": str(tmp_path / "new_bag")}, "replay": {"bag_path": str(bag), "loop": True},
+             "sim_bridge": {"startup_wait_s": 0.0}}.get(executable, {})
+    graph = Graph(private_env(tmp_path), tmp_path)
+    try:
+        graph.start(executable, **extra)
+        time.sleep(3.0)
+        assert graph.alive(executable), graph.log(executable)
+        assert graph.stop(executable) == 0, graph.log(executable)
+    finally:
+        graph.close()
+    assert "Traceback" not in graph.log(executable)
+
+
+def test_a_bad_params_file_is_one_line_and_status_2(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    horizon_steps: 30\n    method: fastest\n")
+    graph = Graph(private_env(tmp_path), tmp_path, params_file=bad)
+    try:
+        graph.start("planner")
+        assert graph.wait("planner", 30) == 2
+    finally:
+        graph.close()
+    assert graph.log("planner").strip().splitlines()[-1].startswith("planner: error: method must be one of")

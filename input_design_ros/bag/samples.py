@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from ..config import resolve, session_settings, with_plant_info
-from ..pairing import SamplePairer, Settled, SignalMismatch, select
+from ..pairing import NAME_MISMATCH, SamplePairer, Settled, SignalMismatch, select
 from ..parameters import IDENTIFIER
 from ..session import IdentificationSession
 from .errors import BagError
@@ -102,7 +102,7 @@ def read_samples(path: str | Path, params: Mapping[str, Any] | None = None, stat
             result = add(stamp, values, msg.log_time_ns)
             if not isinstance(result, str):
                 _settle(out, result)
-        pairer.counts["unknown_names"] = mismatches
+        pairer.counts[NAME_MISMATCH] = mismatches
     return out
 
 

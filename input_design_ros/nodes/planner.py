@@ -17,6 +17,7 @@ Services ``~/enable`` (SetBool: excitation on/off) and ``~/replan`` (Trigger).  
 from __future__ import annotations
 
 import queue
+import threading
 import traceback
 from concurrent.futures import ThreadPoolExecutor
 
@@ -52,6 +53,7 @@ class Planner(Node):
         self.pub_diag = self.create_publisher(M.DiagnosticArray, M.DIAGNOSTICS, M.VIEW_QOS)
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner_solve")
         self._solved: queue.Queue = queue.Queue()
+        self._closing = threading.Event()
         self._wake = self.create_guard_condition(self._drain_solved)
         self._stale = False
         self.last_error = ""
@@ -129,7 +131,13 @@ class Planner(Node):
     # -- the worker -----------------------------------------------------------------------------
     def _submit(self, request: SolveRequest) -> None:
         future = self._pool.submit(self._solve, request)
-        future.add_done_callback(lambda f: (self._solved.put((request, f)), self._wake.trigger()))
+        future.add_done_callback(lambda f: self._hand_back(request, f))
+
+    def _hand_back(self, request: SolveRequest, future) -> None:
+        """On the worker thread: queue the result and wake the executor's thread for it."""
+        self._solved.put((request, future))
+        if not self._closing.is_set():  # a solve that outlives the node has nobody to tell
+            self._wake.trigger()
 
     def _solve(self, request: SolveRequest):
         return self.stream.session.plan(self.streamer.method, self.streamer.settings, request.x0, request.u_prev,
@@ -206,6 +214,7 @@ class Planner(Node):
                                             values))
 
     def close(self) -> None:
+        self._closing.set()
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._publish_diagnostics()
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from ..bag import BagError, BagReader, dict_to_qos
@@ -38,7 +39,7 @@ class Replay(Node):
         except BagError as exc:
             raise ConfigError(str(exc)) from None
         wanted = set(p["topics"])
-        self._publishers = {}
+        self._outputs = {}
         for info in self.reader.topics:
             if (wanted and info.name not in wanted) or (p["publish_clock"] and info.name == M.CLOCK):
                 continue
@@ -48,7 +49,7 @@ class Replay(Node):
                 self.get_logger().error(f"not replaying {info.name}: its type {info.type} is unknown here ({exc})")
                 continue
             qos = dict_to_qos(info.offered_qos[0]) if info.offered_qos else M.STREAM_QOS
-            self._publishers[info.name] = self.create_publisher(cls, info.name, qos)
+            self._outputs[info.name] = self.create_publisher(cls, info.name, qos)
         missing = wanted - {t.name for t in self.reader.topics}
         if missing:
             self.get_logger().warning(f"not in the bag: {', '.join(sorted(missing))}")
@@ -69,6 +70,8 @@ class Replay(Node):
                 self._play_once(start, end)
                 if not p["loop"]:
                     break
+            for pub in self._outputs.values():  # reliable subscribers get the last messages too
+                pub.wait_for_all_acked(Duration(seconds=5.0))
             self.get_logger().info(f"replayed {self.published} messages")
         except BagError as exc:
             self.get_logger().error(str(exc))
@@ -80,7 +83,7 @@ class Replay(Node):
         rate = self.params["rate"]
         wall0, bag0 = time.monotonic(), None
         last_clock = None
-        for msg in self.reader.messages(topics=list(self._publishers), start_ns=start, end_ns=end):
+        for msg in self.reader.messages(topics=list(self._outputs), start_ns=start, end_ns=end):
             if self._stop.is_set():
                 return
             bag0 = msg.log_time_ns if bag0 is None else bag0
@@ -90,16 +93,17 @@ class Replay(Node):
             if self.pub_clock is not None and msg.log_time_ns != last_clock:
                 self.pub_clock.publish(M.clock(msg.log_time_ns))
                 last_clock = msg.log_time_ns
-            self._publishers[msg.topic].publish(msg.data)
+            self._outputs[msg.topic].publish(msg.data)
             self.published += 1
 
     def _wait_for_subscribers(self) -> None:
-        """Give subscribers started with the replay a moment to match (discovery takes ~1 s)."""
+        """Wait until every replayed topic has ``wait_for_subscribers`` subscribers (discovery
+        takes ~1 s), so nobody misses the start of the bag."""
         deadline = time.monotonic() + self.params["startup_wait_s"]
         want = self.params["wait_for_subscribers"]
         while want and time.monotonic() < deadline and not self._stop.is_set():
-            counts = [pub.get_subscription_count() for pub in self._publishers.values()]
-            if counts and max(counts) >= want:
+            counts = [pub.get_subscription_count() for pub in self._outputs.values()]
+            if counts and min(counts) >= want:  # every replayed topic has its listeners
                 break
             time.sleep(0.05)
         time.sleep(0.2)

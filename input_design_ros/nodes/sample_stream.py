@@ -11,6 +11,7 @@ last state arrived, for stale-vehicle detection.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 
 from rclpy.node import Node
@@ -18,11 +19,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
-from ..pairing import SamplePairer, Settled, SignalMismatch, select
+from ..pairing import NAME_MISMATCH, SamplePairer, Settled, SignalMismatch, select
 from ..session import IdentificationSession
 from . import messages as M
 
-UNKNOWN_NAMES = "unknown_names"
+EARLY_MESSAGES = 10_000
 
 
 class SampleStream:
@@ -39,7 +40,10 @@ class SampleStream:
         self.session: IdentificationSession | None = None
         self.pairer: SamplePairer | None = None
         self.name_mismatches = 0
-        self.waiting_for_info = 0
+        self.waiting_for_info = 0  # messages dropped because the signals were not known in time
+        # Messages that arrive before the signals are known (the latched plant_info can come
+        # after the first state) wait here and are paired once it does.
+        self._early: deque = deque(maxlen=EARLY_MESSAGES)
         self.last_error = ""
         self._last_state_wall: float | None = None
         # Inputs first: when both are waiting, rclpy's executor takes them in creation order,
@@ -81,6 +85,9 @@ class SampleStream:
             f"({', '.join(s.control_names)}) at dt {s.dt:g} s; first fit after {s.min_samples} samples")
         if self.on_ready is not None:
             self.on_ready()
+        early, self._early = list(self._early), deque()
+        for handler, msg in early:
+            handler(msg)
 
     # -- messages ----------------------------------------------------------------------------
     def _now(self) -> int:
@@ -89,7 +96,7 @@ class SampleStream:
     def _on_state(self, msg: JointState) -> None:
         self._last_state_wall = time.monotonic()
         if self.session is None:
-            self.waiting_for_info += 1
+            self._wait(self._on_state, msg)
             return
         stamp, names, values = M.named_values(msg)
         try:
@@ -101,6 +108,7 @@ class SampleStream:
 
     def _on_input(self, msg: JointState) -> None:
         if self.session is None:
+            self._wait(self._on_input, msg)
             return
         stamp, names, values = M.named_values(msg)
         try:
@@ -109,6 +117,11 @@ class SampleStream:
             self._mismatch("input", exc)
             return
         self._handle(self.pairer.add_input(stamp, u, self._now()), "input")
+
+    def _wait(self, handler, msg) -> None:
+        if len(self._early) == self._early.maxlen:
+            self.waiting_for_info += 1
+        self._early.append((handler, msg))
 
     def _handle(self, result, kind: str) -> None:
         if isinstance(result, str):
@@ -131,9 +144,9 @@ class SampleStream:
 
     def counts(self) -> dict[str, int]:
         out = dict(self.pairer.counts) if self.pairer is not None else {}
-        out[UNKNOWN_NAMES] = self.name_mismatches
+        out[NAME_MISMATCH] = self.name_mismatches
         out["rejected"] = (self.pairer.rejected() if self.pairer is not None else 0) + self.name_mismatches
-        out["waiting_for_plant_info"] = self.waiting_for_info
+        out["dropped_before_plant_info"] = self.waiting_for_info
         return out
 
     def reset(self) -> None:

@@ -11,9 +11,11 @@ parameter) and flies it at its design rate:
   :class:`~input_design_ros.command_gate.CommandGate` (validation, zero-order hold, watchdog,
   limits, counters); its stabiliser (the experiments' LQR) flies the initial excited segment,
   holds the aircraft whenever nobody commands, and takes over when commands stop;
-- ``mode: real_time`` paces samples by a steady clock; ``mode: lockstep`` publishes ``/clock``
-  and advances a sample only once the commander has answered it (or ``lockstep_timeout_s``
-  passes), so a run is deterministic and as fast as the graph allows.
+- ``mode: real_time`` paces samples by a steady clock (``real_time_factor`` sim seconds per wall
+  second, stamps from the ROS clock at start); ``mode: lockstep`` starts sim time at 0 and
+  advances a sample only once the commander has answered it (or ``lockstep_timeout_s``
+  passes), so a run is deterministic and as fast as the graph allows.  Both publish ``/clock``:
+  nodes run with ``use_sim_time`` in lockstep and whenever ``real_time_factor`` is not 1.
 
 Figures (commands received, rejected by reason, outside limits, watchdog takeovers, samples
 flown by whom, real-time factor) go on ``/diagnostics`` every second and when it stops.
@@ -26,6 +28,7 @@ import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -67,6 +70,7 @@ class SimBridge(Node):
         self.exit_status = 0
         self.overruns = 0
         self.lockstep_timeouts = 0
+        self._commander_lost = False
         self.k = 0
         self._start_ns = 0  # sim time starts at 0 in lockstep; real time stamps from the ROS clock
         self._wall0: float | None = None
@@ -78,7 +82,10 @@ class SimBridge(Node):
         self.pub_odom = self.create_publisher(M.Odometry, M.ODOM, M.VIEW_QOS) if has_pose else None
         self.pub_info = self.create_publisher(String, M.PLANT_INFO, M.LATCHED_QOS)
         self.pub_diag = self.create_publisher(M.DiagnosticArray, M.DIAGNOSTICS, M.VIEW_QOS)
-        self.pub_clock = self.create_publisher(M.Clock, M.CLOCK, M.CLOCK_QOS) if self.lockstep else None
+        # /clock in both modes: lockstep time is the simulation's own; real time at a
+        # real_time_factor other than 1 runs ahead of (or behind) the wall clock, and nodes with
+        # use_sim_time follow it.
+        self.pub_clock = self.create_publisher(M.Clock, M.CLOCK, M.CLOCK_QOS)
         self.create_subscription(JointState, M.COMMANDS, self._on_command, M.STREAM_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -96,6 +103,7 @@ class SimBridge(Node):
         stamp, names, values = M.named_values(msg)
         with self._reply:
             verdict = self.gate.offer(stamp, names, values, self._start_ns + self.k * self.dt_ns)
+            self._commander_lost = False
             self._reply.notify_all()
         if verdict not in (cg.ACCEPTED, cg.RELEASE):
             self.get_logger().warning(f"command rejected: {self.gate.last_reason}", throttle_duration_sec=5.0)
@@ -138,14 +146,15 @@ class SimBridge(Node):
             self.exit_status = 1
         finally:
             self._publish_diagnostics()
+            for pub in (self.pub_state, self.pub_applied, self.pub_diag):
+                pub.wait_for_all_acked(Duration(seconds=5.0))  # the last sample reaches everyone
             if not self._stop.is_set():
                 self.get_logger().info(f"flew {self.k * self.dt:.1f} s; stopping")
                 self.finished.set()
 
     def _publish_sample(self, x: np.ndarray) -> None:
         stamp = self._start_ns + self.k * self.dt_ns
-        if self.pub_clock is not None:
-            self.pub_clock.publish(M.clock(stamp))
+        self.pub_clock.publish(M.clock(stamp))
         self.pub_state.publish(M.joint_state(stamp, self.plant.state_names, x))
         if self.pub_odom is not None:
             self.pub_odom.publish(M.odometry(stamp, self.plant.pose()))
@@ -172,7 +181,7 @@ class SimBridge(Node):
         deadline = time.monotonic() + self.params["lockstep_timeout_s"]
         with self._reply:
             while not self.gate.has_reply_for(stamp) and not self._stop.is_set():
-                if self.count_publishers(M.COMMANDS) == 0:
+                if self._commander_lost or self.count_publishers(M.COMMANDS) == 0:
                     return  # nobody commands: the hold rule, no waiting
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -180,6 +189,9 @@ class SimBridge(Node):
                         f"no command for t={stamp / 1e9:.2f} s within {self.params['lockstep_timeout_s']:g} s: "
                         f"holding / stabiliser", throttle_duration_sec=5.0)
                     self.lockstep_timeouts += 1
+                    # A killed commander stays in discovery for a while: do not wait for it at
+                    # every sample; its next command (if any) makes the bridge wait again.
+                    self._commander_lost = True
                     return
                 self._reply.wait(min(remaining, 0.1))
 
