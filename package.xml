@@ -23,6 +23,9 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <!-- launch/demo.launch.py only; nothing else needs launch (not installable from PyPI). -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <!-- Python libraries that Ubuntu 24.04 (Jazzy's platform) ships as apt packages:
        plain rosdep keys from rosdistro's rosdep/python.yaml. -->

@@ -5,7 +5,7 @@ and by `pip install -e .` in ./run's virtual environment. Both install the same 
 
 - the Python package `input_design_ros` (tests excluded),
 - the executables below into `lib/input_design_ros/` (setup.cfg), where `ros2 run` looks,
-- the ament index marker, package.xml and config/*.yaml under `share/`.
+- the ament index marker, package.xml, config/*.yaml|json and launch/*.launch.py under `share/`.
 """
 
 import os
@@ -51,9 +51,10 @@ data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
     ("share/" + PACKAGE, ["package.xml"]),
 ]
-config_files = _relative_glob("config/*.yaml")
-if config_files:  # config/ may be empty; an empty entry would only make an empty directory
-    data_files.append(("share/" + PACKAGE + "/config", config_files))
+for folder, pattern in (("config", "config/*.yaml"), ("config", "config/*.json"), ("launch", "launch/*.launch.py")):
+    files = _relative_glob(pattern)
+    if files:  # an empty entry would only make an empty directory
+        data_files.append(("share/" + PACKAGE + "/" + folder, files))
 
 setup(
     name=PACKAGE,

@@ -209,13 +209,16 @@ def test_package_found_through_ament_index(ament_prefix):
     assert Path(get_package_share_directory(PACKAGE)) == ament_prefix / "share" / PACKAGE
 
 
-def test_share_holds_package_xml_and_config(ament_prefix):
+def test_share_holds_package_xml_config_and_launch(ament_prefix):
     share = ament_prefix / "share" / PACKAGE
     assert (share / "package.xml").read_bytes() == (SOURCE / "package.xml").read_bytes()
-    for config in sorted((SOURCE / "config").glob("*.yaml")):
-        installed = share / "config" / config.name
-        assert installed.is_file(), f"{config.name} not installed to {installed}"
-        assert installed.read_bytes() == config.read_bytes()
+    shipped = [*sorted((SOURCE / "config").glob("*.yaml")), *sorted((SOURCE / "config").glob("*.json")),
+               *sorted((SOURCE / "launch").glob("*.launch.py"))]
+    assert any(f.name == "demo.launch.py" for f in shipped)
+    for source in shipped:
+        installed = share / source.parent.name / source.name
+        assert installed.is_file(), f"{source.name} not installed to {installed}"
+        assert installed.read_bytes() == source.read_bytes()
 
 
 def test_python_package_importable_from_the_workspace(colcon):
