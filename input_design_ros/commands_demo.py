@@ -149,7 +149,7 @@ def _progress_printer(quiet: bool):
 def _epoch_line(r: dict) -> str:
     nan = math.nan
     late = f"  late {int(r['late_samples'])}" if r.get("late_samples") else ""
-    return (f"epoch {int(r.get('epoch', -1)):3d}  t {r['start_s']:7.1f} s  "
+    return (f"epoch {int(r.get('epoch', -1)):3d}  t {r.get('flight_time_s', r['start_s']):7.1f} s  "
             f"tr Gamma {r.get('trace_gamma', nan):.3e} -> {r.get('predicted_trace_gamma', nan):.3e} predicted  "
             f"RMSE {r.get('rmse', nan):.3e}  solve {r.get('solve_time_s', nan):6.3f} s{late}")
 
@@ -158,7 +158,8 @@ def _table(epochs: list[dict]) -> str:
     lines = ["", "| epoch | start (s) | tr Gamma at launch | predicted after | RMSE | solve (s) | late samples |",
              "|---|---|---|---|---|---|---|"]
     for r in epochs:
-        lines.append(f"| {int(r.get('epoch', -1))} | {r['start_s']:.1f} | {r.get('trace_gamma', math.nan):.3e} | "
+        lines.append(f"| {int(r.get('epoch', -1))} | {r.get('flight_time_s', r['start_s']):.1f} | "
+                     f"{r.get('trace_gamma', math.nan):.3e} | "
                      f"{r.get('predicted_trace_gamma', math.nan):.3e} | {r.get('rmse', math.nan):.3e} | "
                      f"{r.get('solve_time_s', math.nan):.3f} | {int(r.get('late_samples', 0))} |")
     return "\n".join(lines)

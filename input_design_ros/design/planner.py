@@ -235,3 +235,20 @@ def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, 
     plan = _finalise(res, problem, scaling, relaxed, u_prev, t0)
     plan.feasible = False
     return plan
+
+
+def warm_up(method: str, starts: tuple[str, ...] = ("prbs", "random")) -> float:
+    """Plan once on a tiny problem so every import, solver start-up and cache the first real
+    plan would pay happens now (a live planner calls this before it streams: the first solve
+    held the GIL for ~0.6 s importing scipy.signal and solver modules).  Returns seconds."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    X = np.cumsum(rng.standard_normal((2, 41)), axis=1) * 0.1
+    U = rng.standard_normal((1, 40))
+    from ..identification import SufficientStats
+
+    stats = SufficientStats.from_data(X, U)
+    settings = PlanSettings(horizon_steps=4, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=1.0,
+                            starts=starts, ccp_max_iters=1)
+    plan_inputs(method, stats.fit(), stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    return time.perf_counter() - t0

@@ -29,6 +29,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..config import ConfigError, method_param, plan_settings
+from ..design.planner import warm_up
 from ..parameters import PLANNER
 from ..streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
 from . import messages as M
@@ -56,6 +57,7 @@ class Planner(Node):
         self._closing = threading.Event()
         self._wake = self.create_guard_condition(self._drain_solved)
         self._stale = False
+        self._first_stamp: int | None = None  # the first state seen: epochs' flight time counts from it
         self.last_error = ""
         self.stream = SampleStream(self, self.params, self._on_settled, on_ready=self._start)
         self.create_service(SetBool, "~/enable", self._enable)
@@ -72,6 +74,8 @@ class Planner(Node):
             self.last_error = str(exc)
             self.get_logger().error(f"cannot plan: {exc}")
             return
+        warm = warm_up(self.method, settings.starts)
+        self.get_logger().info(f"solver warm-up {warm:.2f} s (imports and start-up paid before streaming)")
         lockstep = (self.stream.info or {}).get("mode") == "lockstep"
         self.streamer = EpochStreamer(self.stream.session, settings, self.method, self._submit, lockstep=lockstep,
                                       max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"])
@@ -95,6 +99,8 @@ class Planner(Node):
     # -- the stream ---------------------------------------------------------------------------
     def _on_settled(self, settled) -> None:
         self._stale = False
+        if self._first_stamp is None:
+            self._first_stamp = settled.stamp_ns
         if self.streamer is None:
             return
         self._send(self.streamer.on_settled(settled))
@@ -115,7 +121,9 @@ class Planner(Node):
         plan = record.plan
         self.pub_plan.publish(M.trajectory(record.start_stamp_ns, s.control_names, plan.u, s.dt))
         self.pub_pred.publish(M.trajectory(record.start_stamp_ns, s.state_names, plan.x, s.dt))
-        figures = {"epoch": record.epoch, "solve_time_s": record.solve_time_s, "iterations": record.iterations,
+        flight_s = (record.start_stamp_ns - (self._first_stamp or record.start_stamp_ns)) / 1e9
+        figures = {"epoch": record.epoch, "flight_time_s": flight_s, "solve_time_s": record.solve_time_s,
+                   "iterations": record.iterations,
                    "predicted_trace_gamma": record.predicted_trace_gamma,
                    "trace_gamma": record.trace_gamma_at_launch, "rmse": record.rmse_at_launch,
                    "samples": record.samples_at_launch, "late_samples": record.late_samples}
@@ -123,7 +131,7 @@ class Planner(Node):
         self._publish_diagnostics()
         late = f", {record.late_samples} samples late" if record.late_samples else ""
         self.get_logger().info(
-            f"epoch {record.epoch} t={record.start_stamp_ns / 1e9:.1f} s {record.method} {record.status}: "
+            f"epoch {record.epoch} t={flight_s:.1f} s {record.method} {record.status}: "
             f"tr Gamma {record.trace_gamma_at_launch:.4g} -> {record.predicted_trace_gamma:.4g} predicted, "
             f"RMSE {record.rmse_at_launch:.4g}, solve {record.solve_time_s:.3f} s{late}"
             + (f" ({record.message})" if record.message else ""))
