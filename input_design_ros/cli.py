@@ -121,6 +121,26 @@ def cmd_example_data(args) -> int:
     return 0
 
 
+def parameters_markdown(node: str | None = None) -> str:
+    """The parameter table (README's, ``input-design params``) from the one table."""
+    from .parameters import PARAMETERS
+
+    rows = ["| parameter | kind | default | read by | meaning |", "|---|---|---|---|---|"]
+    for p in PARAMETERS:
+        if node is not None and node not in p.nodes:
+            continue
+        default = "—" if p.default is None else f"`{p.default}`"
+        extra = f" ({', '.join(p.choices)})" if p.choices else ""
+        ro = "; read-only" if p.read_only else ""
+        rows.append(f"| `{p.name}` | {p.kind} | {default} | {', '.join(p.nodes)}{ro} | {p.description}{extra} |")
+    return "\n".join(rows)
+
+
+def cmd_params(args) -> int:
+    print(parameters_markdown(args.node))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="input-design",
@@ -154,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, help="planner or baseline (default: config 'method')")
     p.add_argument("--node", default="planner", help="node whose parameters to read (default planner)")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("params", help="the parameter table (every node's, or one node's) as Markdown")
+    p.add_argument("--node", help="sim_bridge, identifier, planner, recorder, replay or experiment")
+    p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("example-data", help="write the built-in two-mass example data to an NPZ")
     p.add_argument("out", help="output .npz path")

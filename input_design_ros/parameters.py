@@ -42,7 +42,7 @@ class Param:
     minimum: float | None = None
     maximum: float | None = None
     choices: tuple[str, ...] = ()
-    read_only: bool = False
+    read_only: bool = True  # what a node reads once at start; the few it follows live say so
 
 
 def _p(name, kind, default, description, nodes, **kw) -> Param:
@@ -52,15 +52,15 @@ def _p(name, kind, default, description, nodes, **kw) -> Param:
 PARAMETERS: tuple[Param, ...] = (
     # -- what the vehicle is (the bridge publishes these on aircraft/plant_info; a YAML value wins)
     _p("state_names", STRINGS, None, "states to identify, by JointState name (default: the plant's)",
-       _SIGNALS, read_only=True),
+       _SIGNALS),
     _p("control_names", STRINGS, None, "inputs to identify and command, by name (default: the plant's)",
-       _SIGNALS, read_only=True),
+       _SIGNALS),
     _p("dt", DOUBLE, None, "sample period [s] of the design-rate grid (default: the plant's)",
-       _SIGNALS + (BRIDGE,), minimum=1e-6, maximum=3600.0, read_only=True),
+       _SIGNALS + (BRIDGE,), minimum=1e-6, maximum=3600.0),
     _p("x_trim", DOUBLES, None, "operating point per state, data units (default: the plant's trim)",
-       _SIGNALS, read_only=True),
+       _SIGNALS),
     _p("u_trim", DOUBLES, None, "operating point per input, data units (default: the plant's, else 0)",
-       _SIGNALS, read_only=True),
+       _SIGNALS),
     _p("u_min", DOUBLES, None, "lowest command per input, data units (default: the plant's limit)", _LIMITS),
     _p("u_max", DOUBLES, None, "highest command per input, data units (default: the plant's limit)", _LIMITS),
     _p("u_bounds", STRING, "absolute", "u_min/u_max are absolute, or relative_to_trim (u_trim added)",
@@ -73,13 +73,13 @@ PARAMETERS: tuple[Param, ...] = (
     # -- identification (identifier, planner, the CLI and the bag path share one session)
     _p("scaling.offset", STRING, "auto", "identify deviations from: trim (x_trim/u_trim), mean (of the first "
        "min_samples), none; auto = trim when x_trim is known, else none", _SIGNALS,
-       choices=("auto", "trim", "mean", "none"), read_only=True),
+       choices=("auto", "trim", "mean", "none")),
     _p("min_samples", INTEGER, 50, "pairs collected before the first fit; the scaling is frozen from them",
-       (IDENTIFIER, PLANNER), minimum=1, read_only=True),
+       (IDENTIFIER, PLANNER), minimum=1),
     _p("forgetting", DOUBLE, 1.0, "exponential forgetting per sample (1 = none)", (IDENTIFIER, PLANNER),
-       minimum=1e-6, maximum=1.0, read_only=True),
+       minimum=1e-6, maximum=1.0),
     _p("pairing.tolerance", DOUBLE, 0.25, "stamps within this fraction of dt are on the same grid point",
-       (IDENTIFIER, PLANNER), minimum=0.01, maximum=0.49, read_only=True),
+       (IDENTIFIER, PLANNER), minimum=0.01, maximum=0.49),
     _p("pairing.max_pending", INTEGER, 10, "samples kept waiting for their input before they are dropped",
        (IDENTIFIER, PLANNER), minimum=1, maximum=10000),
     _p("max_future_s", DOUBLE, 0.5, "messages stamped further ahead of this node's clock are rejected [s]",
@@ -87,13 +87,13 @@ PARAMETERS: tuple[Param, ...] = (
     _p("stale_after_s", DOUBLE, 1.0, "no state for this long (wall clock) = the vehicle is silent [s]",
        (IDENTIFIER, PLANNER), minimum=0.01),
     _p("model_period_s", DOUBLE, 0.0, "publish input_design/model at most this often, in stamp time "
-       "(0: after every sample) [s]", (IDENTIFIER,), minimum=0.0),
-    _p("save_dir", STRING, ".", "folder for identifier/save NPZ files", (IDENTIFIER,)),
+       "(0: after every sample) [s]", (IDENTIFIER,), minimum=0.0, read_only=False),
+    _p("save_dir", STRING, ".", "folder for identifier/save NPZ files", (IDENTIFIER,), read_only=False),
     _p("max_kept_samples", INTEGER, 1_000_000, "paired samples kept for identifier/save (oldest dropped)",
        (IDENTIFIER,), minimum=0),
     # -- the design problem
     _p("method", STRING, "auto", "planner or baseline", _PLAN,
-       choices=("sdp", "lp", "fw", "dopt", "auto", "multisine", "random", "prbs")),
+       choices=("sdp", "lp", "fw", "dopt", "auto", "multisine", "random", "prbs"), read_only=False),
     _p("horizon_steps", INTEGER, None, "plan length H = one epoch [samples]", _PLAN, minimum=2,
        maximum=100_000),
     _p("x_min", DOUBLES, None, "state lower bounds, data units (.inf = none)", _PLAN),
@@ -112,19 +112,19 @@ PARAMETERS: tuple[Param, ...] = (
     _p("seed", INTEGER, 0, "seed of every random choice (plans, baselines, plant noise)",
        _PLAN + (BRIDGE,), minimum=0),
     # -- the planner node's epochs
-    _p("enabled", BOOL, True, "excite at start (service planner/enable switches it)", (PLANNER,)),
+    _p("enabled", BOOL, True, "excite at start (service planner/enable switches it)", (PLANNER,), read_only=False),
     _p("max_hold_s", DOUBLE, 0.0, "hold a safe input at most this long for a late plan, then release to "
        "the vehicle's controller (0: one epoch) [s]", (PLANNER,), minimum=0.0),
     # -- the simulator bridge
     _p("plant.kind", STRING, "jsbsim", "plant the bridge owns: jsbsim, linear, example", (BRIDGE, EXPERIMENT),
-       choices=("jsbsim", "linear", "example"), read_only=True),
+       choices=("jsbsim", "linear", "example")),
     _p("plant.aircraft", STRING, None, "JSBSim aircraft: c172p (the default) or f16", (BRIDGE, EXPERIMENT),
-       choices=("c172p", "f16"), read_only=True),
+       choices=("c172p", "f16")),
     _p("mode", STRING, "real_time", "real_time: paced by a steady clock; lockstep: /clock, one sample per "
        "command round trip (deterministic, as fast as the graph)", (BRIDGE,),
-       choices=("real_time", "lockstep"), read_only=True),
+       choices=("real_time", "lockstep")),
     _p("real_time_factor", DOUBLE, 1.0, "real_time mode: simulated seconds per wall second", (BRIDGE,),
-       minimum=0.01, maximum=1000.0),
+       minimum=0.01, maximum=1000.0, read_only=False),
     _p("duration_s", DOUBLE, 0.0, "stop after this much simulated time (0: run until stopped) [s]", (BRIDGE,),
        minimum=0.0),
     _p("watchdog_s", DOUBLE, 0.0, "commands older than this hand control to the stabiliser "
@@ -132,10 +132,9 @@ PARAMETERS: tuple[Param, ...] = (
     _p("lockstep_timeout_s", DOUBLE, 5.0, "lockstep: wall seconds to wait for a sample's command before "
        "the hold rule applies", (BRIDGE,), minimum=0.01),
     _p("startup_wait_s", DOUBLE, 30.0, "wall seconds to wait before the first sample for wait_for_subscribers "
-       "subscribers and, in lockstep, a commander", (BRIDGE, REPLAY), minimum=0.0, read_only=True),
+       "subscribers and, in lockstep, a commander", (BRIDGE, REPLAY), minimum=0.0),
     _p("wait_for_subscribers", INTEGER, 0, "subscribers to wait for before the first sample (bridge: of the "
-       "state, e.g. identifier, planner, recorder: 3; replay: of every replayed topic)", (BRIDGE, REPLAY), minimum=0,
-       read_only=True),
+       "state, e.g. identifier, planner, recorder: 3; replay: of every replayed topic)", (BRIDGE, REPLAY), minimum=0),
     _p("initial_flight.seconds", DOUBLE, 60.0, "stabilised, excited initial flight [s]", (BRIDGE, EXPERIMENT),
        minimum=0.0),
     _p("initial_flight.excitation", DOUBLE, 0.5, "its held random excitation, share of each input's limit",
@@ -143,21 +142,19 @@ PARAMETERS: tuple[Param, ...] = (
     _p("publish_odom", BOOL, True, "publish aircraft/odom (REP-103/105) for viewers", (BRIDGE,)),
     # -- recorder and replay
     _p("bag_path", STRING, "", "bag folder (recorder: must not exist; default runs/<date-time>/bag)",
-       (RECORDER, REPLAY), read_only=True),
-    _p("topics", STRINGS, [], "topics to record / replay (empty: all)", (RECORDER, REPLAY), read_only=True),
-    _p("topics_regex", STRING, "", "record topics matching this regular expression too", (RECORDER,),
-       read_only=True),
-    _p("exclude_regex", STRING, "", "never record topics matching this", (RECORDER,), read_only=True),
+       (RECORDER, REPLAY)),
+    _p("topics", STRINGS, [], "topics to record / replay (empty: all)", (RECORDER, REPLAY)),
+    _p("topics_regex", STRING, "", "record topics matching this regular expression too", (RECORDER,)),
+    _p("exclude_regex", STRING, "", "never record topics matching this", (RECORDER,)),
     _p("discovery_period_s", DOUBLE, 0.5, "look for new topics this often [s]", (RECORDER,), minimum=0.01),
     _p("flush_period_s", DOUBLE, 1.0, "close a chunk at least this often: what a crash can lose [s]",
-       (RECORDER,), minimum=0.01, read_only=True),
-    _p("compression", STRING, "zstd", "chunk compression", (RECORDER,), choices=("zstd", "none"),
-       read_only=True),
+       (RECORDER,), minimum=0.01),
+    _p("compression", STRING, "zstd", "chunk compression", (RECORDER,), choices=("zstd", "none")),
     _p("split_max_bytes", INTEGER, 0, "start a new .mcap file after this many bytes (0: never)", (RECORDER,),
-       minimum=0, read_only=True),
+       minimum=0),
     _p("split_max_duration_s", DOUBLE, 0.0, "start a new .mcap file after this long (0: never)", (RECORDER,),
-       minimum=0.0, read_only=True),
-    _p("rate", DOUBLE, 1.0, "replay speed factor", (REPLAY,), minimum=0.001, maximum=1000.0),
+       minimum=0.0),
+    _p("rate", DOUBLE, 1.0, "replay speed factor", (REPLAY,), minimum=0.001, maximum=1000.0, read_only=False),
     _p("loop", BOOL, False, "replay again from the start when the bag ends", (REPLAY,)),
     _p("start_s", DOUBLE, 0.0, "skip this much of the bag [s]", (REPLAY,), minimum=0.0),
     _p("replay_duration_s", DOUBLE, 0.0, "replay this much of the bag (0: all) [s]", (REPLAY,), minimum=0.0),

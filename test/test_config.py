@@ -81,3 +81,41 @@ def test_unreadable_files(tmp_path):
         load_params(write(tmp_path, "a: [b"))
     with pytest.raises(ConfigError, match="ros__parameters"):
         load_params(write(tmp_path, "/**:\n  horizon_steps: 3\n"))
+
+
+def test_the_rover_example_is_self_sufficient_for_identifier_and_planner():
+    """config/rover.yaml drives a vehicle with no bridge: no plant_info ever comes, so the file
+    alone must describe the signals and limits."""
+    from input_design_ros.config import session_settings
+
+    path = CONFIG_DIR / "rover.yaml"
+    ident = session_settings(load_params(path, node="identifier"))
+    assert ident.state_names == ("forward_speed", "lateral_speed", "yaw_rate") and ident.offset == "mean"
+    params = load_params(path, node="planner")
+    s = plan_settings(params, ident.state_names, ident.control_names)
+    assert s.dt == 0.05 and s.horizon_steps == 60 and s.x_max[0] == 2.0
+
+
+def test_unknown_keys_name_the_nearest_parameter(tmp_path):
+    p = write(tmp_path, "/**:\n  ros__parameters:\n    u_mx: [1, 1]\n")
+    with pytest.raises(ConfigError, match="unknown parameter 'u_mx' \\(did you mean 'u_max'\\?\\)"):
+        load_params(p)
+
+
+def test_integers_in_yaml_are_numbers_and_one_number_stands_for_every_signal(tmp_path):
+    p = write(tmp_path, "/**:\n  ros__parameters:\n    dt: 1\n    horizon_steps: 10\n    u_min: -1\n"
+                        "    u_max: [1, 2]\n    delta_max: 1\n")
+    s = plan_settings(load_params(p), NAMES, CONTROLS)
+    np.testing.assert_array_equal(s.u_min, [-1.0, -1.0])
+    np.testing.assert_array_equal(s.delta_max, [1.0, 1.0])
+    assert s.dt == 1.0
+
+
+def test_readme_parameter_table_is_the_table():
+    """The README shows exactly what `input-design params` prints from the one table."""
+    from pathlib import Path
+
+    from input_design_ros.cli import parameters_markdown
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert parameters_markdown() in readme, "regenerate the README's table with `input-design params`"

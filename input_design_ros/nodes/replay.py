@@ -80,14 +80,16 @@ class Replay(Node):
                 self.finished.set()
 
     def _play_once(self, start: int, end: int | None) -> None:
-        rate = self.params["rate"]
-        wall0, bag0 = time.monotonic(), None
+        wall, bag = time.monotonic(), None  # the wall time at which bag time `bag` is played
         last_clock = None
         for msg in self.reader.messages(topics=list(self._outputs), start_ns=start, end_ns=end):
             if self._stop.is_set():
                 return
-            bag0 = msg.log_time_ns if bag0 is None else bag0
-            delay = wall0 + (msg.log_time_ns - bag0) / 1e9 / rate - time.monotonic()
+            rate = self.get_parameter("rate").value  # may change while playing
+            if bag is not None:
+                wall += (msg.log_time_ns - bag) / 1e9 / rate
+            bag = msg.log_time_ns
+            delay = wall - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
             if self.pub_clock is not None and msg.log_time_ns != last_clock:

@@ -117,19 +117,23 @@ class SimBridge(Node):
             x = self.flight.x0
             u_prev = None
             self._publish_sample(x)
-            wall0 = self._wall0 = time.monotonic()
+            self._wall0 = due = time.monotonic()
             steps = int(round(self.params["duration_s"] / self.dt)) if self.params["duration_s"] > 0 else None
             while not self._stop.is_set() and (steps is None or self.k < steps):
                 stamp = self._start_ns + self.k * self.dt_ns
                 if self.lockstep:
                     self._wait_for_reply(stamp)
                 else:
-                    rtf = self.params["real_time_factor"]
-                    delay = wall0 + (self.k + 1) * self.dt / rtf - time.monotonic()
+                    # Paced against the time the last sample was due, so a changed
+                    # real_time_factor takes effect at once and overruns do not accumulate.
+                    rtf = self.get_parameter("real_time_factor").value
+                    due += self.dt / rtf
+                    delay = due - time.monotonic()
                     if delay > 0:
                         self._stop.wait(delay)
                     elif delay < -self.dt / rtf:
                         self.overruns += 1
+                        due = time.monotonic()
                 with self._lock:
                     u, _ = self.gate.select(stamp, u_prev)
                 if u is None:
