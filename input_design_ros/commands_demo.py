@@ -70,6 +70,8 @@ def cmd_demo(args) -> int:
     status = 0
     try:
         for spec in specs:
+            if spec.executable == "sim_bridge":
+                _wait_for_figures(monitor)
             log = open(out / "logs" / f"{spec.executable}.log", "wb")  # noqa: SIM115 - closed with the process
             procs[spec.executable] = subprocess.Popen(spec.command(cfg), stdout=log, stderr=subprocess.STDOUT,
                                                       stdin=subprocess.DEVNULL, env=env)
@@ -103,6 +105,21 @@ def cmd_demo(args) -> int:
         _say(_table(monitor.epochs), quiet)
         _say(_final_line(summary), quiet)
     return status or (1 if summary["commands_outside_limits"] else 0)
+
+
+def _wait_for_figures(monitor, timeout_s: float = 30.0) -> None:
+    """Before the flight starts: this process must hear the planner's and identifier's figures
+    from the first epoch on (a fast flight can be over before discovery would catch up)."""
+    import rclpy
+
+    from .nodes import messages as M
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if monitor.count_publishers(M.EPOCH) and monitor.count_publishers(M.UNCERTAINTY):
+            break
+        rclpy.spin_once(monitor, timeout_sec=0.05)
+    _spin_for(monitor, 0.3)  # discovery is per endpoint: give matching a moment
 
 
 def _spin_for(node, seconds: float) -> None:

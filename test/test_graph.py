@@ -172,3 +172,71 @@ def test_a_bad_params_file_is_one_line_and_status_2(tmp_path):
     finally:
         graph.close()
     assert graph.log("planner").strip().splitlines()[-1].startswith("planner: error: method must be one of")
+
+
+def test_every_recorded_message_decodes_through_independent_readers(flown):
+    """The recorder's bag of a real flight (every type the graph publishes) through rosbags'
+    strict reader and mcap-ros2-support's schema decoder, message for message."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag, _ = flown
+    store = get_typestore(Stores.ROS2_JAZZY)
+    ours = {}
+    with BagReader(bag) as reader:
+        for msg in reader.messages():
+            ours.setdefault(msg.topic, []).append(msg)
+    with Reader(bag) as rb:
+        counts = {}
+        for connection, timestamp, raw in rb.messages():
+            mine = ours[connection.topic][counts.get(connection.topic, 0)]
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            assert bytes(raw) == mine.data and timestamp == mine.log_time_ns
+            store.deserialize_cdr(raw, connection.msgtype)  # strict: raises on any byte too many
+        assert counts == {t: len(m) for t, m in ours.items()}
+    types = {m[0].type for m in ours.values() if m}
+    assert {"sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray", "trajectory_msgs/msg/JointTrajectory",
+            "std_msgs/msg/String", "diagnostic_msgs/msg/DiagnosticArray", "rosgraph_msgs/msg/Clock"} <= types
+    mcap_files = sorted(bag.glob("*.mcap"))
+    decoded = sum(1 for f in mcap_files for _ in read_ros2_messages(str(f)))
+    assert decoded == sum(len(m) for m in ours.values())
+
+
+def test_plan_and_export_a_bag_from_the_command_line(flown, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    bag, _ = flown
+
+    def cli(*args):
+        done = subprocess.run([sys.executable, "-m", "input_design_ros.cli", *map(str, args)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        return done.stdout
+
+    plan = json.loads(cli("plan", bag, "--config", LINEAR, "--method", "lp", "--json"))
+    assert np.array(plan["u"]).shape == (30, 2) and plan["status"] in ("optimal", "max_iters")
+    assert np.all(np.abs(plan["u"]) <= 1.0 + 1e-12)
+    cli("export", bag, "--out", tmp_path / "flight.npz")
+    from_npz = json.loads(cli("identify", tmp_path / "flight.npz", "--config", LINEAR, "--json"))
+    from_bag = json.loads(cli("identify", bag, "--json"))
+    # The NPZ path freezes its scaling from all samples, the bag path from the first
+    # min_samples (as the identifier does); [A B] in data units agree to rounding.
+    np.testing.assert_allclose(from_npz["A"], from_bag["A"], rtol=1e-8, atol=1e-10)
+    assert from_bag["pairing"]["samples"] == from_npz["samples"] == 200
+    cli("export", bag, "--out", tmp_path / "flight.csv")
+    assert len((tmp_path / "flight.csv").read_text().splitlines()) == 201
+
+
+def test_a_recorder_never_overwrites_a_bag(flown, tmp_path):
+    bag, _ = flown
+    graph = Graph(private_env(tmp_path), tmp_path)
+    try:
+        graph.start("recorder", bag_path=str(bag))
+        assert graph.wait("recorder", 30) == 2
+    finally:
+        graph.close()
+    last = graph.log("recorder").strip().splitlines()[-1]
+    assert last.startswith("recorder: error:") and str(bag) in last
