@@ -261,3 +261,50 @@ class SamplePairer:
     def _reject(self, reason: str) -> str:
         self.counts[reason] += 1
         return reason
+
+
+class SampleFeed:
+    """Named, stamped messages into a session: :func:`select` the configured signals, pair
+    them, add every completed sample.  The nodes and the bag path feed the same object, so a
+    message is used, or rejected for the same reason, on both.
+
+    ``session`` is an :class:`~input_design_ros.session.IdentificationSession` (anything with
+    ``settings.state_names``/``control_names`` and ``add(x, u, x_next, stamp_ns)``).
+    """
+
+    def __init__(self, session, pairer: SamplePairer):
+        self.session = session
+        self.pairer = pairer
+        self.pairer.counts.setdefault(NAME_MISMATCH, 0)
+        self.last_mismatch = ""
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return self.pairer.counts
+
+    def rejected(self) -> int:
+        return self.pairer.rejected() + self.pairer.counts[NAME_MISMATCH]
+
+    def state(self, stamp_ns: int, names, values, now_ns: int | None = None) -> list[Settled] | str:
+        """A state message; what settled, or the rejection reason."""
+        return self._offer(self.pairer.add_state, self.session.settings.state_names, stamp_ns, names, values, now_ns)
+
+    def input(self, stamp_ns: int, names, values, now_ns: int | None = None) -> list[Settled] | str:
+        """An input message (held from the sample it is stamped with); what settled, or why not."""
+        return self._offer(self.pairer.add_input, self.session.settings.control_names, stamp_ns, names, values,
+                           now_ns)
+
+    def _offer(self, add, wanted, stamp_ns, names, values, now_ns):
+        try:
+            picked = select(names, values, wanted)
+        except SignalMismatch as exc:
+            self.pairer.counts[NAME_MISMATCH] += 1
+            self.last_mismatch = str(exc)
+            return NAME_MISMATCH
+        result = add(stamp_ns, picked, now_ns)
+        if not isinstance(result, str):
+            for settled in result:
+                if settled.sample is not None:
+                    s = settled.sample
+                    self.session.add(s.x, s.u, s.x_next, s.stamp_ns)
+        return result

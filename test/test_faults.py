@@ -86,6 +86,7 @@ def test_malformed_states_and_commands_are_rejected_and_counted(graph, probe):
     pub_cmd = node.create_publisher(M.JointState, M.COMMANDS, M.STREAM_QOS)
     spin_until(probe.spin, lambda: pub_state.get_subscription_count() >= 2 and pub_cmd.get_subscription_count() >= 1,
                10, "the injectors to match")
+    spin_until(probe.spin, lambda: "identifier" in probe.status, 10, "the identifier's diagnostics")
     rejected_before = probe.value("identifier", "rejected")
     now = probe.states[-1][0]  # the vehicle's (simulated) time
     names = ["x1", "x2", "v1", "v2"]
@@ -101,14 +102,14 @@ def test_malformed_states_and_commands_are_rejected_and_counted(graph, probe):
                 M.joint_state(sample, ["f1"], [0.0]),                      # wrong size
                 M.joint_state(sample + 60 * 10**9, ["f1", "f2"], [0.0, 0.0])):  # from the future
         pub_cmd.publish(msg)
-    spin_until(probe.spin, lambda: probe.value("identifier", "rejected") >= rejected_before + 5
-               and probe.value("sim_bridge", "commands_rejected", 0) >= 4, 10, "the rejections to be counted")
-    ident = probe.status["identifier"]
-    assert int(ident["malformed"]) >= 1 and int(ident["name_mismatch"]) >= 2
-    assert int(ident["future"]) >= 1 and int(ident["out_of_order"]) >= 1
+    # Each reason counted (a loaded machine may add others, e.g. a late command going stale).
+    ident_reasons = {"malformed": 1, "name_mismatch": 2, "future": 1, "out_of_order": 1}
+    bridge_reasons = ("unknown_names", "not_finite", "wrong_size", "future")
+    spin_until(probe.spin, lambda: all(probe.value("identifier", r, 0) >= n for r, n in ident_reasons.items())
+               and all(probe.value("sim_bridge", r, 0) >= 1 for r in bridge_reasons), 10,
+               "every rejection to be counted by its reason", lambda: str(probe.status))
+    assert probe.value("identifier", "rejected") >= rejected_before + 5
     bridge = probe.status["sim_bridge"]
-    for reason in ("unknown_names", "not_finite", "wrong_size", "future"):
-        assert int(bridge[reason]) >= 1, (reason, bridge)
     assert int(bridge["commands_outside_limits"]) == 0
     for name in ("identifier", "planner", "sim_bridge"):
         assert graph.alive(name), graph.log(name)

@@ -140,3 +140,20 @@ def test_select_picks_named_values_in_the_configured_order():
         select(["a", "a"], [1.0, 2.0], ["a"])
     with pytest.raises(SignalMismatch, match="2 names but 1 values"):
         select(["a", "b"], [1.0], ["a"])
+
+
+def test_the_feed_selects_pairs_and_adds_what_completes():
+    from input_design_ros.session import IdentificationSession, SessionSettings
+
+    session = IdentificationSession(SessionSettings(("a", "b"), ("f",), DT, min_samples=3))
+    from input_design_ros.pairing import NAME_MISMATCH, SampleFeed
+
+    feed = SampleFeed(session, SamplePairer(DT, 2, 1))
+    for t in range(6):
+        feed.input(t * NS, ["f", "extra"], [float(t) ** 2, 9.0])
+        feed.state(t * NS, ["b", "a"], [-t * 1.5, t + 0.5 * (t % 2)])
+    assert feed.state(7 * NS, ["a"], [1.0]) == NAME_MISMATCH and feed.rejected() == 1
+    kept = session.data()
+    np.testing.assert_array_equal(kept["U"][0], [0.0, 1.0, 4.0, 9.0, 16.0])
+    np.testing.assert_array_equal(kept["X"][1], [0.0, -1.5, -3.0, -4.5, -6.0])  # by name, not position
+    assert session.samples == 5

@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from ..config import resolve, session_settings, with_plant_info
-from ..pairing import NAME_MISMATCH, SamplePairer, Settled, SignalMismatch, select
+from ..pairing import SampleFeed, SamplePairer, Settled
 from ..parameters import IDENTIFIER
 from ..session import IdentificationSession
 from .errors import BagError
@@ -88,29 +88,19 @@ def read_samples(path: str | Path, params: Mapping[str, Any] | None = None, stat
         pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
                               max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
         out = BagSamples(session, pairer.counts, info, merged)
-        mismatches = 0
+        feed = SampleFeed(session, pairer)
         for msg in reader.messages(topics=[state_topic, input_topic]):
             js = decode(msg)
             stamp = int(js.header.stamp.sec) * 1_000_000_000 + int(js.header.stamp.nanosec)
-            is_state = msg.topic == state_topic
-            try:
-                values = select(list(js.name), list(js.position), s.state_names if is_state else s.control_names)
-            except SignalMismatch:
-                mismatches += 1
-                continue
-            add = pairer.add_state if is_state else pairer.add_input
-            result = add(stamp, values, msg.log_time_ns)
+            offer = feed.state if msg.topic == state_topic else feed.input
+            result = offer(stamp, list(js.name), list(js.position), msg.log_time_ns)
             if not isinstance(result, str):
                 _settle(out, result)
-        pairer.counts[NAME_MISMATCH] = mismatches
     return out
 
 
 def _settle(out: BagSamples, settled: list[Settled]) -> None:
     for st in settled:
-        if st.sample is not None:
-            sm = st.sample
-            out.session.add(sm.x, sm.u, sm.x_next, sm.stamp_ns)
         out.last_state = st.x
         out.last_input = st.u_prev
         out.stamps_ns.append(st.stamp_ns)

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
-from ..pairing import NAME_MISMATCH, SamplePairer, Settled, SignalMismatch, select
+from ..pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
 from ..session import IdentificationSession
 from . import messages as M
 
@@ -39,7 +39,7 @@ class SampleStream:
         self.info: dict | None = None
         self.session: IdentificationSession | None = None
         self.pairer: SamplePairer | None = None
-        self.name_mismatches = 0
+        self.feed: SampleFeed | None = None
         self.waiting_for_info = 0  # messages dropped because the signals were not known in time
         # Messages that arrive before the signals are known (the latched plant_info can come
         # after the first state) wait here and are paired once it does.
@@ -80,14 +80,15 @@ class SampleStream:
         self.session = IdentificationSession(s)
         self.pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
                                    max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
+        self.feed = SampleFeed(self.session, self.pairer)
         self.node.get_logger().info(
             f"identifying {s.n} states ({', '.join(s.state_names)}) from {s.m} inputs "
             f"({', '.join(s.control_names)}) at dt {s.dt:g} s; first fit after {s.min_samples} samples")
         if self.on_ready is not None:
             self.on_ready()
-        early, self._early = list(self._early), deque()
-        for handler, msg in early:
-            handler(msg)
+        early, self._early = list(self._early), deque(maxlen=EARLY_MESSAGES)
+        for kind, msg in early:
+            self._on_message(msg, kind)
 
     # -- messages ----------------------------------------------------------------------------
     def _now(self) -> int:
@@ -95,47 +96,26 @@ class SampleStream:
 
     def _on_state(self, msg: JointState) -> None:
         self._last_state_wall = time.monotonic()
-        if self.session is None:
-            self._wait(self._on_state, msg)
-            return
-        stamp, names, values = M.named_values(msg)
-        try:
-            x = select(names, values, self.session.settings.state_names)
-        except SignalMismatch as exc:
-            self._mismatch("state", exc)
-            return
-        self._handle(self.pairer.add_state(stamp, x, self._now()), "state")
+        self._on_message(msg, "state")
 
     def _on_input(self, msg: JointState) -> None:
-        if self.session is None:
-            self._wait(self._on_input, msg)
+        self._on_message(msg, "input")
+
+    def _on_message(self, msg: JointState, kind: str) -> None:
+        if self.feed is None:
+            if len(self._early) == self._early.maxlen:
+                self.waiting_for_info += 1
+            self._early.append((kind, msg))
             return
         stamp, names, values = M.named_values(msg)
-        try:
-            u = select(names, values, self.session.settings.control_names)
-        except SignalMismatch as exc:
-            self._mismatch("input", exc)
-            return
-        self._handle(self.pairer.add_input(stamp, u, self._now()), "input")
-
-    def _wait(self, handler, msg) -> None:
-        if len(self._early) == self._early.maxlen:
-            self.waiting_for_info += 1
-        self._early.append((handler, msg))
-
-    def _handle(self, result, kind: str) -> None:
+        offer = self.feed.state if kind == "state" else self.feed.input
+        result = offer(stamp, names, values, self.node.get_clock().now().nanoseconds)
         if isinstance(result, str):
-            self.node.get_logger().warning(f"{kind} rejected: {result}", throttle_duration_sec=5.0)
+            why = self.feed.last_mismatch if result == NAME_MISMATCH else result
+            self.node.get_logger().warning(f"{kind} rejected: {why}", throttle_duration_sec=5.0)
             return
         for settled in result:
-            if settled.sample is not None:
-                s = settled.sample
-                self.session.add(s.x, s.u, s.x_next, s.stamp_ns)
             self.on_settled(settled)
-
-    def _mismatch(self, kind: str, exc: Exception) -> None:
-        self.name_mismatches += 1
-        self.node.get_logger().warning(f"{kind} rejected: {exc}", throttle_duration_sec=5.0)
 
     # -- figures ------------------------------------------------------------------------------
     def silent_for(self) -> float | None:
@@ -143,9 +123,8 @@ class SampleStream:
         return None if self._last_state_wall is None else time.monotonic() - self._last_state_wall
 
     def counts(self) -> dict[str, int]:
-        out = dict(self.pairer.counts) if self.pairer is not None else {}
-        out[NAME_MISMATCH] = self.name_mismatches
-        out["rejected"] = (self.pairer.rejected() if self.pairer is not None else 0) + self.name_mismatches
+        out = dict(self.feed.counts) if self.feed is not None else {}
+        out["rejected"] = self.feed.rejected() if self.feed is not None else 0
         out["dropped_before_plant_info"] = self.waiting_for_info
         return out
 
