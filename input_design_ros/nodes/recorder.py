@@ -34,6 +34,7 @@ from .runtime import run
 
 SUMMARY = "Record topics to a rosbag2-layout MCAP bag (ros2 bag info/play and Foxglove read it)."
 STATUS_NAME = "input_design: recorder"
+DRAIN_MAX = 1000  # messages taken per wake-up at most, so one busy topic cannot starve the rest
 
 
 def default_bag_path() -> Path:
@@ -61,7 +62,10 @@ class Recorder(Node):
         self._exclude = re.compile(p["exclude_regex"]) if p["exclude_regex"] else None
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
-        self.lost: dict[str, int] = {}
+        self.lost: dict[str, int] = {}  # what the middleware reported lost
+        self.dropped_in_queue: dict[str, int] = {}  # gaps in a single writer's sequence numbers
+        self._last_seq: dict[str, int] = {}
+        self._publishers_seen: dict[str, int] = {}
         self._lock = threading.Lock()  # the writer is shared by callbacks and timers
         self._write_error_said = False
         self.sim_time = self.get_parameter("use_sim_time").value
@@ -83,7 +87,13 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+            if topic in self._subs:
+                writers = self.count_publishers(topic)
+                if writers != self._publishers_seen.get(topic):
+                    self._publishers_seen[topic] = writers  # sequence gaps mean loss with one writer only
+                    self._last_seq.pop(topic, None)
+                continue
+            if topic in self._skipped or not self._wanted(topic):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
@@ -106,8 +116,9 @@ class Recorder(Node):
                     continue
             events = SubscriptionEventCallbacks(message_lost=lambda info, t=topic: self._on_lost(t, info))
             self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info),
+                cls, topic, lambda data, info, t=topic: self._on_burst(t, data, info),
                 subscription_qos(offered), raw=True, event_callbacks=events)
+            self._publishers_seen[topic] = len(publishers)
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def _skip(self, topic: str, why: str) -> None:
@@ -115,7 +126,29 @@ class Recorder(Node):
         self.get_logger().error(f"not recording {topic}: {why}")
 
     # -- messages ------------------------------------------------------------------------------
+    def _on_burst(self, topic: str, data: bytes, info: dict) -> None:
+        """The executor hands over one message per wake-up (~150 us of Python each: intake
+        capped near 5k messages/s); take what else is already waiting on this subscription
+        here, in one go."""
+        self._on_message(topic, data, info)
+        sub = self._subs[topic]
+        for _ in range(DRAIN_MAX):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return
+            self._on_message(topic, taken[0], taken[1])
+
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        seq = info.get("publication_sequence_number")
+        if seq and self._publishers_seen.get(topic) == 1:
+            # One writer: its sequence numbers count up by one, so a jump is what the reader's
+            # history overwrote before it was taken (DDS reports no event for that).
+            last = self._last_seq.get(topic)
+            if last is None or seq > last:
+                if last is not None and seq > last + 1:
+                    self.dropped_in_queue[topic] = self.dropped_in_queue.get(topic, 0) + int(seq - last - 1)
+                self._last_seq[topic] = seq
         received = info.get("received_timestamp") or 0
         log_time = self.get_clock().now().nanoseconds if self.sim_time or not received else received
         publish_time = info.get("source_timestamp") or log_time
@@ -142,11 +175,15 @@ class Recorder(Node):
     def _publish_diagnostics(self) -> None:
         with self._lock:
             stats = self.writer.stats
+        lost = sum(self.lost.values()) + sum(self.dropped_in_queue.values())
         values = {"topics": len(self._subs), "messages": stats.messages, "bytes": stats.bytes,
-                  "files": len(stats.files), "dropped": stats.dropped, "lost": sum(self.lost.values()),
+                  "files": len(stats.files), "dropped": stats.dropped, "lost": lost,
                   "skipped_topics": len(self._skipped), "path": str(self.path)}
-        values.update({f"lost {t}": n for t, n in self.lost.items() if n})
-        level = M.ERROR if stats.error else (M.WARN if self._skipped or any(self.lost.values()) else M.OK)
+        for t in set(self.lost) | set(self.dropped_in_queue):
+            n = self.lost.get(t, 0) + self.dropped_in_queue.get(t, 0)
+            if n:
+                values[f"lost {t}"] = n
+        level = M.ERROR if stats.error else (M.WARN if self._skipped or lost else M.OK)
         message = str(stats.error) if stats.error else "recording"
         self.pub_diag.publish(M.diagnostics(self.get_clock().now().nanoseconds, STATUS_NAME, level, message,
                                             values))
@@ -154,7 +191,7 @@ class Recorder(Node):
     def close(self) -> None:
         with self._lock:
             stats = self.writer.close()
-        lost = sum(self.lost.values())
+        lost = sum(self.lost.values()) + sum(self.dropped_in_queue.values())
         self.get_logger().info(f"closed {self.path}: {stats.messages} messages on {len(stats.topics)} topics, "
                                f"{stats.bytes / 1e6:.2f} MB" + (f", {lost} lost in transport" if lost else "")
                                + (f", {stats.dropped} dropped after a write error" if stats.dropped else ""))

@@ -38,8 +38,13 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def run(node_kind: str, executable: str, summary: str, factory: Callable, args=None, threads: int = 1) -> int:
-    """Create the node with ``factory()`` and spin it until shutdown; returns the exit status."""
+def run(node_kind: str, executable: str, summary: str, factory: Callable, args=None, threads: int = 1,
+        events: bool = False) -> int:
+    """Create the node with ``factory()`` and spin it until shutdown; returns the exit status.
+
+    ``events``: rclpy's EventsExecutor (C++; measured ~20x less CPU per message than the
+    SingleThreadedExecutor, whose intake capped at ~5k messages/s): for the recorder.
+    """
     argv = list(sys.argv[1:] if args is None else args)
     user_args = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
     if "-h" in user_args or "--help" in user_args:
@@ -54,7 +59,12 @@ def run(node_kind: str, executable: str, summary: str, factory: Callable, args=N
     status = 0
     try:
         node = factory()
-        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+        if events:
+            from rclpy.experimental import EventsExecutor
+
+            executor = EventsExecutor()
+        else:
+            executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         finished = getattr(node, "finished", None)  # a node that ends by itself sets it
         while rclpy.ok(context=node.context) and not (finished is not None and finished.is_set()):
