@@ -33,6 +33,7 @@ import numpy as np
 
 from . import limits
 from .design.planner import Plan, PlanSettings
+from .identification import DataError
 from .pairing import Settled
 from .session import IdentificationSession, Snapshot
 
@@ -152,11 +153,15 @@ class EpochStreamer:
     # -- the stream ----------------------------------------------------------------------------
     def on_settled(self, st: Settled) -> Reply:
         """The answer for a settled state (its sample, if any, already added to the session)."""
-        if not self.enabled or self.session.try_estimate()[0] is None:
+        if not self.enabled:
             if self._active is not None:
                 self._abandon()
             return self._release(st)
         if self._active is None:
+            # Only arming needs the fit now (a refit per sample costs ~0.2 ms); a flying plan
+            # needs it again at its epoch's end.
+            if self.session.try_estimate()[0] is None:
+                return self._release(st)
             return self._arm(st)
         record, start = self._active
         idx = self._index(st.stamp_ns, start)
@@ -202,6 +207,9 @@ class EpochStreamer:
         record, _ = self._active
         if self._ready is not None:
             return self._start(st, late=self._ready[0].start_stamp_ns != st.stamp_ns)
+        if self._pending is None:  # no next plan was launched: let the vehicle fly, re-arm
+            self._abandon()
+            return self._release(st)
         if self.lockstep:
             return self._defer(st)
         if self._held >= self.max_hold_samples:
@@ -222,8 +230,12 @@ class EpochStreamer:
         self.counts["epochs"] += 1
         self._active = (record, st.stamp_ns)
         # Plan e+1 from the state predicted at its start, on the statistics as of now.
-        x_end = self.session.predict(st.x, plan.u)[-1]
-        self._launch(record.epoch + 1, st.stamp_ns + self.H * self.dt_ns, x_end, plan.u[-1], plan.u, st.stamp_ns)
+        try:
+            x_end = self.session.predict(st.x, plan.u)[-1]
+            self._launch(record.epoch + 1, st.stamp_ns + self.H * self.dt_ns, x_end, plan.u[-1], plan.u,
+                         st.stamp_ns)
+        except DataError as exc:  # the data became degenerate: fly this plan, then re-arm
+            record.message = "; ".join(filter(None, [record.message, f"no next plan: {exc}"]))
         reply = self._command(st, plan.u[0], PLANNED)
         return Reply(reply.kind, reply.stamp_ns, reply.u, reply.note, started=record)
 
