@@ -233,3 +233,25 @@ def test_within_and_limit(u, ref, ok):
     assert limits.within(np.array(u), None if ref is None else np.array(ref), lo, hi, d) == ok
     fixed = limits.limit(np.array(u), None if ref is None else np.array(ref), lo, hi, d)
     assert limits.within(fixed, None if ref is None else np.array(ref), lo, hi, d)
+
+
+def test_a_next_plan_that_cannot_be_launched_releases_and_rearms(monkeypatch):
+    from input_design_ros.identification import DataError
+
+    loop = Loop(lockstep=True)
+    loop.run(INITIAL + 5)
+    real_predict = loop.session.predict
+
+    def failing(*args, **kwargs):
+        raise DataError("injected: degenerate data")
+
+    monkeypatch.setattr(loop.session, "predict", failing)
+    for k in range(INITIAL + 5, INITIAL + H + 5):  # epoch 1 starts, its successor cannot launch
+        loop.step(k)
+    monkeypatch.setattr(loop.session, "predict", real_predict)
+    for k in range(INITIAL + H + 5, INITIAL + 3 * H):
+        loop.step(k)
+    kinds = [r.kind for r in loop.replies]
+    assert RELEASE in kinds[INITIAL + H:]  # the epoch without a successor ended in a release
+    assert any("no next plan" in r.message for r in loop.streamer.records)
+    assert kinds[-1] == COMMAND and loop.gate.counts["outside_limits"] == 0  # re-armed
