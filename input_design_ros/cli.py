@@ -6,20 +6,13 @@ import argparse
 import json
 import sys
 import warnings
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, load_params, method_param, plan_settings, session_settings, with_plant_info
-from .data_io import load_dataset
+from .config import ConfigError, load_params, method_param, plan_settings
 from .design.planner import METHODS
 from .identification import DataError
-from .session import IdentificationSession
-
-
-def _names(text: str | None) -> list[str] | None:
-    return [s.strip() for s in text.split(",") if s.strip()] if text else None
+from .sources import INPUT_TOPIC, STATE_TOPIC, Loaded, load_source, split_names
 
 
 def _matrix(M: np.ndarray, rows: list[str], cols: list[str]) -> str:
@@ -29,46 +22,13 @@ def _matrix(M: np.ndarray, rows: list[str], cols: list[str]) -> str:
     return "\n".join(lines)
 
 
-def is_bag(path: str) -> bool:
-    """A bag folder (metadata.yaml or .mcap files inside) or a bare .mcap file."""
-    p = Path(path)
-    return p.suffix == ".mcap" or (p.is_dir() and (any(p.glob("*.mcap")) or (p / "metadata.yaml").exists()))
-
-
-@dataclass
-class Loaded:
-    """A data file or bag as one session, plus where a plan after it starts (data units)."""
-
-    session: IdentificationSession
-    last_state: np.ndarray
-    last_input: np.ndarray
-    params: dict
-    counts: dict | None = None
-
-
 def load(args, node: str) -> Loaded:
-    """``args.file`` (NPZ, CSV or bag) through the one session; the params file's ``node``
-    section (and, for a bag, its recorded plant_info) say how to identify."""
+    """The command's data (``args.file``) with its ``--config`` section for ``node``."""
     params = load_params(args.config, node=node) if getattr(args, "config", None) else {}
-    center = getattr(args, "center", None)
-    if center is not None:
-        params["scaling.offset"] = center
-    if is_bag(args.file):
-        from .bag.samples import read_samples
-
-        got = read_samples(args.file, params, args.state_topic, args.input_topic, _names(args.states),
-                           _names(args.controls))
-        if got.last_state is None or got.last_input is None:
-            raise DataError(f"{args.file}: no complete sample on {args.state_topic} / {args.input_topic}")
-        merged = with_plant_info(params, got.plant_info)
-        s = got.session.settings
-        merged.update(state_names=list(s.state_names), control_names=list(s.control_names), dt=s.dt)
-        return Loaded(got.session, got.last_state, got.last_input, merged, got.counts)
-    data = load_dataset(args.file, _names(args.states), _names(args.controls))
-    params.update(state_names=data.state_names, control_names=data.control_names,
-                  dt=data.dt if data.dt is not None else params.get("dt") or 1.0)
-    session = IdentificationSession.from_data(data.X, data.U, session_settings(params), Xnext=data.Xnext)
-    return Loaded(session, data.last_state, data.U[:, -1], params)
+    if getattr(args, "center", None) is not None:
+        params["scaling.offset"] = args.center
+    return load_source(args.file, params, split_names(args.states), split_names(args.controls), args.state_topic,
+                       args.input_topic)
 
 
 def cmd_identify(args) -> int:
@@ -153,8 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "bag (its folder or .mcap)")
         p.add_argument("--states", help="CSV: state columns; bag: state names (default: config / plant_info)")
         p.add_argument("--controls", help="CSV: control columns; bag: input names")
-        p.add_argument("--state-topic", default="/aircraft/state", help="bag: JointState topic of the states")
-        p.add_argument("--input-topic", default="/aircraft/applied_controls",
+        p.add_argument("--state-topic", default=STATE_TOPIC, help="bag: JointState topic of the states")
+        p.add_argument("--input-topic", default=INPUT_TOPIC,
                        help="bag: JointState topic of the inputs held over each sample")
         p.add_argument("--json", action="store_true", help="print one JSON object")
 

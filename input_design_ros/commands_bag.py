@@ -12,6 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import load_params
+from .sources import load_source, split_names
+
 
 def add_commands(sub, data_args) -> None:
     p = sub.add_parser("replay", help="publish a recorded bag on the ROS graph (the replay node)")
@@ -47,10 +50,9 @@ def cmd_replay(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from .cli import load
-
-    args.center = None
-    loaded = load(args, args.node)
+    params = load_params(args.config, node=args.node) if args.config else {}
+    loaded = load_source(args.file, params, split_names(args.states), split_names(args.controls), args.state_topic,
+                         args.input_topic)
     data = loaded.session.data()
     s = loaded.session.settings
     out = Path(args.out)

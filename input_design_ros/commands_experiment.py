@@ -10,6 +10,7 @@ from pathlib import Path
 
 from . import report
 from .experiments import SCENARIOS, Scenario, execute
+from .sources import is_bag
 
 DEFAULT_METHODS = "sdp,lp,auto,multisine,random,prbs"
 
@@ -59,8 +60,6 @@ def cmd_experiment(args) -> int:
 
 def cmd_report(args) -> int:
     """A bag's report, or re-summarise a finished experiment folder (e.g. after changing the report)."""
-    from .cli import is_bag
-
     if is_bag(args.dir):
         return _bag_report(args)
     out = Path(args.dir)

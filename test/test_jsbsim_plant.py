@@ -25,6 +25,7 @@ jsbsim = pytest.importorskip("jsbsim")
 
 from input_design_ros.plants.aircraft import AIRCRAFT_DEFAULTS, FT  # noqa: E402
 from input_design_ros.plants.base import Plant  # noqa: E402
+from input_design_ros.plants.jsbsim_diagnostics import truth_doublet_errors  # noqa: E402
 from input_design_ros.plants.jsbsim_plant import (  # noqa: E402
     JSBSimConfigError,
     JSBSimPlant,
@@ -32,7 +33,6 @@ from input_design_ros.plants.jsbsim_plant import (  # noqa: E402
     TrimError,
     TruthError,
     resolve_config,
-    truth_doublet_errors,
     zoh,
 )
 from input_design_ros.plants.stabilizer import (  # noqa: E402

@@ -245,13 +245,12 @@ def test_scenario_flies_the_factory_flight():
 
 def test_split_modules_are_re_exported():
     pytest.importorskip("jsbsim")
-    from input_design_ros.plants import jsbsim_config, jsbsim_diagnostics, jsbsim_plant, jsbsim_truth
+    from input_design_ros.plants import jsbsim_config, jsbsim_plant, jsbsim_truth
 
     assert jsbsim_plant.JSBSimPlantConfig is jsbsim_config.JSBSimPlantConfig
     assert jsbsim_plant.resolve_config is jsbsim_config.resolve_config
     assert jsbsim_plant.JSBSimConfigError is jsbsim_config.JSBSimConfigError
     assert jsbsim_plant.zoh is jsbsim_truth.zoh and jsbsim_plant.TruthError is jsbsim_truth.TruthError
     assert jsbsim_plant.map_linearization is jsbsim_truth.map_linearization
-    assert jsbsim_plant.truth_doublet_errors is jsbsim_diagnostics.truth_doublet_errors
     for name in jsbsim_plant.__all__:
         assert hasattr(jsbsim_plant, name), name

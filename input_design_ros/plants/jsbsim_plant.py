@@ -8,10 +8,10 @@ command deviations added to the trimmed commands; states are SI (see
 The plant's other jobs live next to it: its configuration and validation in
 :mod:`~input_design_ros.plants.jsbsim_config`, the linear truth (``FGLinearization`` at trim,
 mapped onto the plant's vectors and discretised) in :mod:`~input_design_ros.plants.jsbsim_truth`,
-and the truth-vs-simulation check in :mod:`~input_design_ros.plants.jsbsim_diagnostics`.  Their
-public names are re-exported here, so ``from input_design_ros.plants.jsbsim_plant import
-JSBSimPlantConfig, zoh, truth_doublet_errors, ...`` keeps working.  The truth is computed once,
-right after trimming, on a JSBSim instance of its own and cached.
+and the truth-vs-simulation check in :mod:`~input_design_ros.plants.jsbsim_diagnostics` (which
+uses the plant, so it is not re-exported here).  The config's and the truth's public names are
+re-exported, so ``from input_design_ros.plants.jsbsim_plant import JSBSimPlantConfig, zoh`` works.
+The truth is computed once, right after trimming, on a JSBSim instance of its own and cached.
 
 JSBSim pitfalls handled here:
 
@@ -44,7 +44,6 @@ from .jsbsim_config import (
     JSBSimPlantConfig,
     resolve_config,
 )
-from .jsbsim_diagnostics import truth_doublet_errors
 from .jsbsim_truth import (
     LINEARIZATION_INPUTS,
     LINEARIZATION_MAP,
@@ -72,7 +71,6 @@ __all__ = [
     "TruthError",
     "map_linearization",
     "resolve_config",
-    "truth_doublet_errors",
     "zoh",
 ]
 
