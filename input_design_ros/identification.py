@@ -341,6 +341,11 @@ class SufficientStats:
         check_finite("sample x", x, self.state_names)
         check_finite("sample u", u, self.control_names)
         check_finite("sample x'", xn, self.state_names)
+        self._accumulate(x, u, xn)
+
+    def _accumulate(self, x: np.ndarray, u: np.ndarray, xn: np.ndarray) -> None:
+        """:meth:`add` for a sample its caller has already checked (sizes, finite): the
+        session validates in data units once, so the per-sample path does not check twice."""
         z = np.concatenate([x, u])
         lam = self.forgetting
         if lam < 1.0:

@@ -220,7 +220,7 @@ class IdentificationSession:
                     self._freeze()
                 return
             sc = self._scaling
-            self._stats.add(sc.x(x), sc.u(u), sc.x(xn))
+            self._stats._accumulate(sc.x(x), sc.u(u), sc.x(xn))  # checked above, in data units
 
     def add_block(self, X: np.ndarray, U: np.ndarray, Xnext: np.ndarray | None = None,
                   stamps_ns: Sequence[int] | None = None) -> None:

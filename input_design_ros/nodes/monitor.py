@@ -21,7 +21,6 @@ class Monitor(Node):
                  on_status: Callable[[str, dict], None] | None = None):
         super().__init__("demo_monitor")
         self.status: dict[str, dict] = {}
-        self.messages: dict[str, str] = {}
         self.epochs: list[dict] = []
         self.uncertainty: dict = {}
         self.on_epoch, self.on_status = on_epoch, on_status
@@ -32,7 +31,6 @@ class Monitor(Node):
     def _diag(self, msg: DiagnosticArray) -> None:
         for s in msg.status:
             self.status[s.name] = {kv.key: kv.value for kv in s.values}
-            self.messages[s.name] = s.message
             if self.on_status is not None:
                 self.on_status(s.name, self.status[s.name])
 
