@@ -74,9 +74,10 @@ def test_silent_bridge_is_noticed_and_the_graph_recovers_when_it_returns(graph, 
                and len([c for c in probe.commands[n_commands:] if c[1]]) > 20, 30, "commands again",
                lambda: graph.log("planner"))
     assert graph.alive("planner") and graph.alive("identifier")
-    # The restart is a new stream (its sim time starts again: a jump) or a gap - never a sample
-    # across it.
-    assert probe.value("identifier", "gaps") + probe.value("identifier", "time_jumps") >= 1
+    # The restart is a new stream (its stamps jump back) or a gap - never a sample across it.
+    # The identifier says so in its next diagnostics (once a second), which may trail the commands.
+    spin_until(probe.spin, lambda: probe.value("identifier", "gaps", 0) + probe.value("identifier", "time_jumps", 0)
+               >= 1, 5, "the identifier to count the restart", lambda: str(probe.status.get("identifier")))
 
 
 def test_malformed_states_and_commands_are_rejected_and_counted(graph, probe):
