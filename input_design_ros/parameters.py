@@ -100,6 +100,8 @@ PARAMETERS: tuple[Param, ...] = (
     _p("x_max", DOUBLES, None, "state upper bounds, data units (.inf = none)", _PLAN),
     _p("x_bounds", STRING, "absolute", "x_min/x_max absolute, or relative_to_trim (x_trim added)", _PLAN,
        choices=("absolute", "relative_to_trim")),
+    _p("x_envelope", DOUBLE, 0.0, "> 0: state bounds also within the range of the states the model was fitted "
+       "on, scaled about its centre by this factor (1 = that range); 0 = off", _PLAN, minimum=0.0),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .design.planner import Plan, PlanSettings, plan_inputs
+from .envelope import within_envelope
 from .identification import (
     DataError,
     LeastSquaresFit,
@@ -149,10 +150,12 @@ class Estimate:
 
 @dataclass(frozen=True)
 class Snapshot:
-    """A consistent copy for planning on another thread: statistics (normalised), estimate."""
+    """A consistent copy for planning on another thread: statistics (normalised), estimate,
+    and the envelope (lo, hi) (n,) of the states seen, data units (None before any sample)."""
 
     stats: SufficientStats
     estimate: Estimate
+    envelope: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class IdentificationSession:
@@ -189,6 +192,8 @@ class IdentificationSession:
             self._estimate: Estimate | None = None
             self._error: str | None = None
             self._last_stamp: int | None = None
+            self._lo: np.ndarray | None = None
+            self._hi: np.ndarray | None = None
             if self._scaling is not None:
                 self._stats = self._new_stats()
 
@@ -210,6 +215,7 @@ class IdentificationSession:
         check_finite("sample u", u, s.control_names)
         check_finite("sample x'", xn, s.state_names)
         with self._lock:
+            self._widen(np.minimum(x, xn), np.maximum(x, xn))
             if self.settings.max_kept:
                 self._kept.append((stamp_ns, x, u, xn))
             self._last_stamp = stamp_ns if stamp_ns is not None else self._last_stamp
@@ -241,6 +247,7 @@ class IdentificationSession:
             if start == X.shape[1]:
                 return
             X, U, Xn = X[:, start:], U[:, start:], Xn[:, start:]
+            self._widen(np.minimum(X.min(axis=1), Xn.min(axis=1)), np.maximum(X.max(axis=1), Xn.max(axis=1)))
             if s.max_kept:
                 self._kept.extend(zip(stamps[start:], X.T, U.T, Xn.T))
             if stamps[-1] is not None:
@@ -248,6 +255,10 @@ class IdentificationSession:
             sc = self._scaling
             self._stats.add_block(sc.x(X), sc.u(U), sc.x(Xn))
             self._version += 1
+
+    def _widen(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self._lo = lo.copy() if self._lo is None else np.minimum(self._lo, lo)
+        self._hi = hi.copy() if self._hi is None else np.maximum(self._hi, hi)
 
     def _freeze(self) -> None:
         X, U, Xn = (np.array(a).T for a in zip(*self._buffer))
@@ -299,17 +310,27 @@ class IdentificationSession:
         with self._lock:
             return 0 if self._stats is None else numerical_rank(self._stats.ZZ)
 
-    def snapshot(self) -> Snapshot:
-        """Statistics and estimate as of now, safe to plan from on another thread."""
+    def envelope(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lo, hi) (n,): the smallest and largest value of each state seen since the last
+        reset (x and x' of every sample), data units; None before the first sample."""
         with self._lock:
-            return Snapshot(self._stats.copy() if self._stats is not None else None, self.estimate())
+            return None if self._lo is None else (self._lo.copy(), self._hi.copy())
+
+    def snapshot(self) -> Snapshot:
+        """Statistics, estimate and envelope as of now, safe to plan from on another thread."""
+        with self._lock:
+            return Snapshot(self._stats.copy() if self._stats is not None else None, self.estimate(),
+                            self.envelope())
 
     def plan(self, method: str, settings: PlanSettings, x0: np.ndarray, u_prev: np.ndarray,
              warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
         """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
-        data units (see :func:`~input_design_ros.design.planner.plan_inputs`)."""
+        data units (see :func:`~input_design_ros.design.planner.plan_inputs`).  With
+        ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen."""
         snap = snapshot if snapshot is not None else self.snapshot()
         est = snap.estimate
+        if settings.x_envelope and snap.envelope is not None:
+            settings = within_envelope(settings, *snap.envelope)
         return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
                            warm_start=warm_start)
 

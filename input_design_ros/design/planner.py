@@ -33,6 +33,9 @@ class PlanSettings:
     delta_max (m,): slew limit per step.  x_min/x_max (n,) absolute, +-inf where unbounded.
     trim_return: indices of states that must end within ``trim_return_tol`` (data units) of
     ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
+    x_envelope: > 0 intersects the state bounds with the range of the states the model was fitted
+    on, scaled about its centre by this factor (see :mod:`input_design_ros.envelope`; applied by
+    the session, which knows that range); 0 = off.
     """
 
     horizon_steps: int
@@ -56,6 +59,7 @@ class PlanSettings:
     f_min: float | None = None
     f_max: float | None = None
     seed: int = 0
+    x_envelope: float = 0.0
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
