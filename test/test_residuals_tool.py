@@ -24,7 +24,8 @@ def result():
 def test_a_linear_plant_has_an_amplitude_free_truth_residual(result):
     amp = result["methods"]["multisine"]["amplitude"]
     truth = np.array([amp[a]["simulator_linearisation"] for a in ("x1", "x0.5", "x0.25")])
-    np.testing.assert_allclose(truth, np.broadcast_to(truth[0], truth.shape), rtol=1e-9)  # the same noise draw each flight
+    # the same noise draw on each flight
+    np.testing.assert_allclose(truth, np.broadcast_to(truth[0], truth.shape), rtol=1e-9)
     assert np.all((truth > 0.5) & (truth < 2.0))  # noise on both segments: about the same std
     # ... while the flights differ: the identified model's error does change with the amplitude
     identified = np.array([amp[a]["identified"] for a in ("x1", "x0.25")])
