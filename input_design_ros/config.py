@@ -279,6 +279,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         ccp_max_iters=_get(params, "ccp_max_iters"), ccp_tol=_get(params, "ccp_tol"),
         sdp_init=_get(params, "sdp_init"), starts=tuple(_get(params, "starts")),
         f_min=_get(params, "f_min_hz"), f_max=f_max, seed=_get(params, "seed"),
+        deadline_s=_get(params, "deadline_s"), sdp_solver=_get(params, "sdp_solver"),
     )
 
 

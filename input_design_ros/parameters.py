@@ -109,6 +109,11 @@ PARAMETERS: tuple[Param, ...] = (
     _p("sdp_init", STRING, "fw", "SDP start: fw (Frank-Wolfe first), best (of the starts), sinusoid "
        "(the reference's)", _PLAN, choices=("fw", "best", "sinusoid")),
     _p("starts", STRINGS, ["prbs", "random"], "cheap feasible signals every planner may start from", _PLAN),
+    _p("sdp_solver", STRING, "ipm", "SDP steps: ipm (structure-exploiting interior point) or clarabel "
+       "(generic SDP, the reference)", _PLAN, choices=("ipm", "clarabel")),
+    _p("deadline_s", DOUBLE, None, "each plan returns within this long with its best feasible iterate "
+       "(default: the planner node uses 80 % of an epoch in real time, none in lockstep or batch) [s]",
+       _PLAN, minimum=0.0),
     _p("seed", INTEGER, 0, "seed of every random choice (plans, baselines, plant noise)",
        _PLAN + (BRIDGE,), minimum=0),
     # -- the planner node's epochs

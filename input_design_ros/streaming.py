@@ -22,10 +22,18 @@ The schedule, epoch e lasting ``H = horizon_steps`` samples:
   hold the last input - and its status says why.
 - Every command is checked against the box and slew limit from the input actually applied
   over the last sample, and limited if it would leave them (counted; expected never).
+- *Deadlines.*  A plan is launched one epoch (H samples) before it must start, so in real time
+  every solve gets ``deadline_s``: the configured value, else :data:`DEADLINE_SHARE` of the
+  epoch's length (the rest covers hand-back, finalising and a late Newton step; the measured
+  overshoot is in the README).  The planner returns its best feasible iterate by then, status
+  ``deadline``.  Lockstep has no wall-clock budget (the bridge waits) and a deadline would make
+  runs depend on machine load, so none is derived there.  The derived value assumes the bridge
+  runs at real-time factor 1; set ``deadline_s`` for faster-than-real-time runs.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -40,6 +48,9 @@ from .session import IdentificationSession, Snapshot
 COMMAND = "command"
 RELEASE = "release"
 DEFER = "defer"  # lockstep: the answer for this sample comes with on_solved
+
+# Share of an epoch's wall-clock length a real-time solve may take (see the module docstring).
+DEADLINE_SHARE = 0.8
 
 # Why a command was sent (Reply.note).
 PLANNED = "planned"
@@ -98,6 +109,14 @@ class EpochRecord:
         return {k: v for k, v in self.__dict__.items() if k != "plan"}
 
 
+def epoch_settings(settings: PlanSettings, lockstep: bool) -> PlanSettings:
+    """The settings every streamed solve uses: ``deadline_s`` derived from the epoch when unset
+    (real time only; see the module docstring)."""
+    if settings.deadline_s is not None or lockstep:
+        return settings
+    return dataclasses.replace(settings, deadline_s=DEADLINE_SHARE * settings.horizon_steps * settings.dt)
+
+
 class EpochStreamer:
     """See the module docstring.  ``submit(request)`` must eventually lead to exactly one
     :meth:`on_solved` call for it (on the streamer's thread)."""
@@ -106,7 +125,7 @@ class EpochStreamer:
                  submit: Callable[[SolveRequest], None], lockstep: bool = False, max_hold_s: float = 0.0,
                  enabled: bool = True):
         self.session = session
-        self.settings = settings
+        self.settings = epoch_settings(settings, lockstep)
         self.method = method
         self.submit = submit
         self.lockstep = lockstep

@@ -1,7 +1,10 @@
 """Convex–concave planners on a :class:`DesignProblem` (Section IV, appendix).
 
-- ``sdp``: minimise ``tr W_hat^-1`` at each iterate (Schur SDP).  ``W_hat <= W`` so the true
+- ``sdp``: minimise ``tr W_hat^-1`` at each iterate.  ``W_hat <= W`` so the true
   objective ``tr W^-1`` never rises from one iterate to the next: no line search or tuning.
+  Each step is solved by the structure-exploiting interior-point method of :mod:`.trinv`
+  (``sdp_solver="ipm"``, the default) or as the Schur-complement SDP by Clarabel
+  (``"clarabel"``, the reference); a step the IPM cannot finish is handed to Clarabel.
 - ``lp``: the paper's surrogate ``max tr W_hat``, iterated the same way (a linear program).
 - ``fw``: Frank–Wolfe on the true objective: each step is the same LP with the gradient of
   ``tr W^-1`` as its cost, then an exact line search.  It keeps the LP's speed but weights
@@ -11,6 +14,11 @@
 
 All planners start from a feasible plan and return feasible plans; every failure becomes a
 status and the fallback plan (hold the last input), never an exception.
+
+Deadlines: ``deadline`` is a ``time.perf_counter()`` value.  Every loop checks it before an
+iteration and the solvers get the time left (HiGHS and Clarabel time limits, the IPM checks it
+every Newton step), so a planner returns within about one Newton step or LP solve after it,
+with its best feasible iterate and status :data:`DEADLINE`.
 """
 
 from __future__ import annotations
@@ -24,8 +32,22 @@ from scipy.optimize import minimize_scalar
 from .baselines import ramp_feasible
 from .problem import DesignProblem, InfeasibleDesign, trace_gamma
 from .solvers import LinearProgram, SchurSDP
+from .trinv import TraceInverseIPM
 
 FEAS_TOL = 1e-7
+
+# Plan statuses.
+OPTIMAL = "optimal"  # converged
+MAX_ITERS = "max_iters"  # iteration cap reached; the plan is the best feasible iterate
+DEADLINE = "deadline"  # stopped on the deadline; the plan is the best feasible iterate so far
+INFEASIBLE = "infeasible"  # no plan satisfies the constraints: the fallback plan
+SOLVER_ERROR = "solver_error"  # a solver failed before any iterate: the fallback (or the start)
+USABLE = (OPTIMAL, MAX_ITERS, DEADLINE)
+SDP_SOLVERS = ("ipm", "clarabel")
+
+
+def past(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() >= deadline
 
 
 @dataclass
@@ -47,10 +69,11 @@ class PlanResult:
     solve_time_s: float
     history: list[float] = field(default_factory=list)
     message: str = ""
+    solver_violation: float = 0.0
 
     @property
     def ok(self) -> bool:
-        return self.status in ("optimal", "max_iters")
+        return self.status in USABLE
 
 
 def _finish(problem: DesignProblem, method: str, status: str, v: np.ndarray, it: int, t0: float,
@@ -65,7 +88,8 @@ def fallback(problem: DesignProblem, method: str, status: str, message: str, t0:
     return _finish(problem, method, status, v, 0, t0, [], message)
 
 
-def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray]):
+def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray],
+                   deadline: float | None = None):
     """The best feasible candidate plan (by true objective), else any feasible point."""
     best, best_f = None, np.inf
     cons = problem.constraints
@@ -76,8 +100,8 @@ def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[n
             if f < best_f:
                 best, best_f = c, f
     if best is not None:
-        return "optimal", best
-    status, v = lp.solve(np.zeros(problem.nv))
+        return OPTIMAL, best
+    status, v = lp.solve(np.zeros(problem.nv), deadline)
     return status, v
 
 
@@ -97,72 +121,131 @@ def sinusoid_start(problem: DesignProblem, rng: np.random.Generator) -> np.ndarr
 
 
 def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray] | None = None,
-             max_iters: int | None = None, tol: float = 1e-3, seed: int = 0) -> PlanResult:
-    """Run the convex–concave procedure (``sdp``/``lp``) or Frank–Wolfe (``fw``/``dopt``)."""
+             max_iters: int | None = None, tol: float = 1e-3, seed: int = 0,
+             deadline: float | None = None, sdp_solver: str = "ipm") -> PlanResult:
+    """Run the convex–concave procedure (``sdp``/``lp``) or Frank–Wolfe (``fw``/``dopt``).
+
+    deadline: ``time.perf_counter()`` value to return by (None: none); sdp_solver: ``ipm`` or
+    ``clarabel`` for the SDP steps."""
     t0 = time.perf_counter()
+    if sdp_solver not in SDP_SOLVERS:
+        raise ValueError(f"unknown sdp_solver {sdp_solver!r}; choose from {', '.join(SDP_SOLVERS)}")
     try:
         lp = LinearProgram(problem.constraints)
         candidates = list(init or []) + [sinusoid_start(problem, np.random.default_rng(seed))]
-        status, v = feasible_start(problem, lp, candidates)
+        status, v = feasible_start(problem, lp, candidates, deadline)
         if v is None:
-            return fallback(problem, method, "infeasible",
+            if status == DEADLINE:
+                return fallback(problem, method, DEADLINE, "the deadline passed before any "
+                                "feasible plan was found; holding the last input", t0)
+            return fallback(problem, method, INFEASIBLE,
                             f"no plan satisfies the constraints (HiGHS: {status})", t0)
+        if past(deadline):
+            return _finish(problem, method, DEADLINE, v, 0, t0, [problem.objective(v)],
+                           "deadline before the first iteration: the best feasible start")
         if method == "sdp":
-            return _ccp_sdp(problem, v, max_iters or 10, tol, t0)
+            return _ccp_sdp(problem, v, max_iters or 10, tol, t0, deadline, sdp_solver)
         if method == "lp":
-            return _ccp_lp(problem, lp, v, max_iters or 3, tol, t0)
+            return _ccp_lp(problem, lp, v, max_iters or 3, tol, t0, deadline)
         if method in ("fw", "dopt"):
-            return frank_wolfe(problem, lp, v, max_iters or 30, tol, t0, criterion=method)
+            return frank_wolfe(problem, lp, v, max_iters or 30, tol, t0, criterion=method,
+                               deadline=deadline)
         raise ValueError(f"unknown method {method!r}")
     except InfeasibleDesign as exc:
-        return fallback(problem, method, "infeasible", str(exc), t0)
+        return fallback(problem, method, INFEASIBLE, str(exc), t0)
     except (np.linalg.LinAlgError, FloatingPointError, RuntimeError) as exc:
-        return fallback(problem, method, "solver_error", f"{type(exc).__name__}: {exc}", t0)
+        return fallback(problem, method, SOLVER_ERROR, f"{type(exc).__name__}: {exc}", t0)
 
 
-def _ccp_sdp(problem, v, max_iters, tol, t0) -> PlanResult:
-    sdp = SchurSDP(problem, problem.constraints)
+class SDPStep:
+    """One CCP step ``min tr W_hat^-1``: the IPM, with Clarabel for a step it cannot finish
+    (or Clarabel alone).  Both keep their active lazy rows across the CCP iterations."""
+
+    def __init__(self, problem: DesignProblem, solver: str = "ipm"):
+        self.problem = problem
+        self.ipm = TraceInverseIPM(problem.constraints) if solver == "ipm" else None
+        self._clarabel = None
+        self.used: list[str] = []  # which solver produced each step (for tests and bench)
+
+    @property
+    def clarabel(self) -> SchurSDP:
+        if self._clarabel is None:
+            self._clarabel = SchurSDP(self.problem, self.problem.constraints)
+        return self._clarabel
+
+    def solve(self, v: np.ndarray, deadline: float | None) -> tuple[str, np.ndarray | None]:
+        C, L = self.problem.lmi_affine(self.problem.z_new(v))
+        if self.ipm is not None:
+            st, v_new = self.ipm.solve(C, L, v, deadline)
+            if v_new is not None or st == DEADLINE:
+                self.used.append("ipm")
+                return st, v_new
+        self.used.append("clarabel")
+        return self.clarabel.solve(C, L, deadline)
+
+
+def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> PlanResult:
+    step = SDPStep(problem, solver)
     f = problem.objective(v)
     history = [f]
-    status = "max_iters"
+    status = MAX_ITERS
     it = 0
+    worst = 0.0
     for it in range(1, max_iters + 1):
-        C, L = problem.lmi_affine(problem.z_new(v))
-        st, v_new = sdp.solve(C, L)
-        if v_new is None:
-            if it == 1:
-                return _finish(problem, "sdp", "solver_error", v, 0, t0, history,
-                               f"Clarabel: {st}; returning the feasible starting plan")
-            status = "optimal"
+        if past(deadline):
+            status = DEADLINE
+            it -= 1
             break
+        st, v_new = step.solve(v, deadline)
+        if v_new is None:
+            if st == DEADLINE:
+                status = DEADLINE
+                break
+            if it == 1:
+                return _finish(problem, "sdp", SOLVER_ERROR, v, 0, t0, history,
+                               f"SDP step: {st}; returning the feasible starting plan")
+            status = OPTIMAL
+            break
+        viol = problem.constraints.violation(v_new)
         v_new = np.clip(v_new, problem.constraints.lb, problem.constraints.ub)
         f_new = problem.objective(v_new)
         if f_new > f:  # only solver inaccuracy can do this: keep the better iterate
-            status = "optimal"
+            status = OPTIMAL
             break
+        worst = max(worst, viol)
         v, f_prev, f = v_new, f, f_new
         history.append(f)
         if (f_prev - f) <= tol * abs(f_prev):
-            status = "optimal"
+            status = OPTIMAL
             break
-    return _finish(problem, "sdp", status, v, it, t0, history)
+    out = _finish(problem, "sdp", status, v, it, t0, history)
+    out.solver_violation = worst
+    return out
 
 
-def _ccp_lp(problem, lp, v, max_iters, tol, t0) -> PlanResult:
+def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline=None) -> PlanResult:
     history = [problem.objective(v)]
     best_v, best_f = None, np.inf
-    status = "max_iters"
+    status = MAX_ITERS
     trw_prev = None
     it = 0
+    worst = 0.0
+    start = v
     for it in range(1, max_iters + 1):
+        if past(deadline):
+            status, it = DEADLINE, it - 1
+            break
         Zc = problem.z_new(v)
         # d tr(W_hat)/dv_i = 2 <Zc, E_i>: maximise it.
         grad = 2.0 * np.einsum("at,ati->i", Zc, problem.E)
-        st, v_new = lp.solve(-grad)
+        st, v_new = lp.solve(-grad, deadline)
         if v_new is None:
-            if best_v is None:
-                return _finish(problem, "lp", "solver_error", v, 0, t0, history, f"HiGHS: {st}")
+            if st == DEADLINE:
+                status = DEADLINE
+            elif best_v is None:
+                return _finish(problem, "lp", SOLVER_ERROR, v, 0, t0, history, f"HiGHS: {st}")
             break
+        worst = max(worst, problem.constraints.violation(v_new))
         v = v_new
         f = problem.objective(v)
         history.append(f)
@@ -171,13 +254,16 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0) -> PlanResult:
         Zn = problem.z_new(v)
         trw = float(np.sum(Zn * Zn))
         if trw_prev is not None and abs(trw - trw_prev) <= tol * abs(trw_prev):
-            status = "optimal"
+            status = OPTIMAL
             break
         trw_prev = trw
-    if best_v is None:  # every iterate left W singular: keep the feasible start
-        return _finish(problem, "lp", status, v, it, t0, history,
-                       "no LP iterate gave a non-singular information matrix")
-    return _finish(problem, "lp", status, best_v, it, t0, history)
+    if best_v is None:  # no iterate (deadline) or every one left W singular: keep the start
+        msg = "" if it == 0 else "no LP iterate gave a non-singular information matrix"
+        out = _finish(problem, "lp", status, start, it, t0, history, msg)
+    else:
+        out = _finish(problem, "lp", status, best_v, it, t0, history)
+    out.solver_violation = worst
+    return out
 
 
 def _criterion(problem: DesignProblem, criterion: str):
@@ -199,23 +285,30 @@ def _criterion(problem: DesignProblem, criterion: str):
     return value, grad_zn
 
 
-def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw") -> PlanResult:
+def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=None) -> PlanResult:
     value, grad_zn = _criterion(problem, criterion)
     Zn = problem.z_new(v)
     W = problem.W_past + Zn @ Zn.T
     f = value(W)
     history = [problem.objective(v)]
-    status = "max_iters"
+    status = MAX_ITERS
     it = 0
+    worst = 0.0
     for it in range(1, max_iters + 1):
-        g = np.einsum("at,ati->i", grad_zn(W, Zn), problem.E)
-        st, s_vertex = lp.solve(g)
-        if s_vertex is None:
+        if past(deadline):
+            status, it = DEADLINE, it - 1
             break
+        g = np.einsum("at,ati->i", grad_zn(W, Zn), problem.E)
+        st, s_vertex = lp.solve(g, deadline)
+        if s_vertex is None:
+            if st == DEADLINE:
+                status = DEADLINE
+            break
+        worst = max(worst, problem.constraints.violation(s_vertex))
         direction = s_vertex - v
         gap = -float(g @ direction)  # >= f - f* for convex f; a stationarity measure otherwise
         if gap <= tol * abs(f):
-            status = "optimal"
+            status = OPTIMAL
             break
         Dn = problem.E @ direction
         cross = Zn @ Dn.T
@@ -228,7 +321,7 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw") -> PlanResul
         gamma = float(res.x) if res.fun < along(1.0) else 1.0
         f_new = along(gamma)
         if not f_new < f:
-            status = "optimal"
+            status = OPTIMAL
             break
         v = v + gamma * direction
         Zn = problem.z_new(v)
@@ -237,6 +330,8 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw") -> PlanResul
         f = f_new
         history.append(problem.objective(v))
         if rel <= 0.1 * tol:
-            status = "optimal"
+            status = OPTIMAL
             break
-    return _finish(problem, criterion, status, v, it, t0, history)
+    out = _finish(problem, criterion, status, v, it, t0, history)
+    out.solver_violation = worst
+    return out

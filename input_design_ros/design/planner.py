@@ -16,13 +16,14 @@ import numpy as np
 
 from ..identification import LeastSquaresFit, Scaling
 from . import baselines
-from .ccp import PlanResult, fallback, plan_ccp
+from .ccp import DEADLINE, OPTIMAL, PlanResult, fallback, past, plan_ccp
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
 METHODS = PLANNERS + BASELINES
 SIGMA2_FLOOR = 1e-12
+FEASIBLE_TOL = 1e-6  # largest constraint violation (normalised units) a feasible plan may have
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,9 @@ class PlanSettings:
     delta_max (m,): slew limit per step.  x_min/x_max (n,) absolute, +-inf where unbounded.
     trim_return: indices of states that must end within ``trim_return_tol`` (data units) of
     ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
+    deadline_s [s]: return within this long of the call with the best feasible plan so far
+    (status ``deadline``); None: no deadline.  sdp_solver: ``ipm`` (the structure-exploiting
+    interior-point method) or ``clarabel`` (the generic SDP, the reference) for the SDP steps.
     """
 
     horizon_steps: int
@@ -56,6 +60,8 @@ class PlanSettings:
     f_min: float | None = None
     f_max: float | None = None
     seed: int = 0
+    deadline_s: float | None = None
+    sdp_solver: str = "ipm"
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -81,6 +87,9 @@ class Plan:
     history: list[float] = field(default_factory=list)
     message: str = ""
     feasible: bool = True
+    # Largest change (data units) the final limiter made to the solver's plan: ~1e-9 for a
+    # planner, whose solution already meets the limits; the baselines are built within them.
+    limiter_change: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -88,6 +97,7 @@ class Plan:
             "x": self.x.tolist(), "objective": self.objective,
             "solve_time_s": self.solve_time_s, "iterations": self.iterations,
             "history": self.history, "message": self.message, "feasible": self.feasible,
+            "limiter_change": self.limiter_change,
         }
 
 
@@ -152,6 +162,7 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     t0 = time.perf_counter()
+    deadline = None if settings.deadline_s is None else t0 + float(settings.deadline_s)
     notes = []
     if warm_start is not None and np.shape(warm_start) != (settings.horizon_steps, fit.m):
         notes.append(f"warm start of shape {np.shape(warm_start)} ignored "
@@ -163,13 +174,17 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
         return _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, str(exc), t0)
     seed = settings.seed
     if method in BASELINES:
+        if past(deadline):  # not even time to draw the signal: hold the last input
+            res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
+                           "holding the last input", t0)
+            return _finalise(res, problem, scaling, settings, u_prev, t0)
         u = baseline_inputs(method, settings, u_prev, fit.m, seed)
         v = scaling.u(u.T).T.reshape(-1)
         violation = problem.constraints.violation(v)
         f = problem.objective(v)
-        out = Plan(method, "optimal", u, scaling.x_data(problem.states(v).T).T, f,
+        out = Plan(method, OPTIMAL, u, scaling.x_data(problem.states(v).T).T, f,
                    time.perf_counter() - t0, 0, [f])
-        out.feasible = violation <= 1e-6
+        out.feasible = violation <= FEASIBLE_TOL
         if not out.feasible:
             out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
         return out
@@ -180,17 +195,23 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
         # The objective has many local optima; every planner starts from the best of a few
         # cheap feasible signals (the reference's sinusoid start is always among them).
         for b in settings.starts:
+            if past(deadline):
+                break
             u = baseline_inputs(b, settings, u_prev, fit.m, seed)
             init.append(scaling.u(u.T).T.reshape(-1))
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
+    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)
     if method == "auto":
-        res = _auto(problem, init, iters, tol, seed)
+        res = _auto(problem, init, iters, tol, seed, deadline)
     elif method == "sdp" and settings.sdp_init == "fw":
         # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
-        start = plan_ccp(problem, "fw", init, None, tol, seed)
-        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed)
+        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
+        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed, **kw)
+        if start.status == DEADLINE:
+            res.status = DEADLINE
+        res.solver_violation = max(res.solver_violation, start.solver_violation)
     else:
-        res = plan_ccp(problem, method, init, iters, tol, seed)
+        res = plan_ccp(problem, method, init, iters, tol, seed, **kw)
     if notes:
         res.message = "; ".join([res.message, *notes] if res.message else notes)
     return _finalise(res, problem, scaling, settings, u_prev, t0)
@@ -200,24 +221,28 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
               u_prev: np.ndarray, t0: float) -> Plan:
     """Data-unit plan with the limits enforced exactly (solvers are accurate to ~1e-7)."""
     lo, hi = settings.input_box()
-    u = baselines.ramp_feasible(scaling.u_data(res.u.T).T, u_prev, lo, hi,
-                                np.asarray(settings.delta_max, float))
+    wanted = scaling.u_data(res.u.T).T
+    u = baselines.ramp_feasible(wanted, u_prev, lo, hi, np.asarray(settings.delta_max, float))
     v = scaling.u(u.T).T.reshape(-1)
     return Plan(
         method=res.method, status=res.status, u=u, x=scaling.x_data(problem.states(v).T).T,
         objective=problem.objective(v), solve_time_s=time.perf_counter() - t0,
         iterations=res.iterations, history=list(res.history), message=res.message,
         # The fallback holds the input inside its limits but may well break state bounds.
-        feasible=problem.constraints.violation(v) <= 1e-6,
+        feasible=problem.constraints.violation(v) <= FEASIBLE_TOL,
+        limiter_change=float(np.max(np.abs(u - wanted), initial=0.0)),
     )
 
 
-def _auto(problem, init, iters, tol, seed) -> PlanResult:
+def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
     """Frank–Wolfe from the best of the LP plan and the starts: never worse than either."""
-    lp = plan_ccp(problem, "lp", init, iters, tol, seed)
+    lp = plan_ccp(problem, "lp", init, iters, tol, seed, deadline=deadline)
     cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
-    res = plan_ccp(problem, "fw", cands, iters, tol, seed)
+    res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline)
     res.method = "auto"
+    if lp.status == DEADLINE:
+        res.status = DEADLINE
+    res.solver_violation = max(res.solver_violation, lp.solver_violation)
     return res
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 
 import clarabel
 import highspy
@@ -37,6 +38,14 @@ _swallow_highs_banner()
 
 
 MAX_CUT_ROUNDS = 20
+DEADLINE = "deadline"  # the status a solve stopped by its deadline returns
+# Solver time limits are floored here: HiGHS and Clarabel treat 0 as "no limit" or refuse it.
+MIN_TIME_LIMIT_S = 1e-4
+
+
+def time_left(deadline: float | None) -> float:
+    """Seconds until ``deadline`` (a perf_counter value; inf for None)."""
+    return np.inf if deadline is None else deadline - time.perf_counter()
 
 
 class LinearProgram:
@@ -77,12 +86,20 @@ class LinearProgram:
         self._h = h
         self._idx = np.arange(self.nv, dtype=np.int32)
 
-    def solve(self, cost: np.ndarray) -> tuple[str, np.ndarray | None]:
-        """Return ``(status, v)``; status is ``"optimal"``, ``"infeasible"`` or HiGHS' word."""
+    def solve(self, cost: np.ndarray, deadline: float | None = None) -> tuple[str, np.ndarray | None]:
+        """Return ``(status, v)``; status is ``"optimal"``, ``"infeasible"``, ``"deadline"`` or
+        HiGHS' word.  ``deadline``: a perf_counter value, passed to HiGHS as its time limit."""
         self._h.changeColsCost(self.nv, self._idx, np.asarray(cost, float))
         for _ in range(MAX_CUT_ROUNDS):
+            left = time_left(deadline)
+            if left <= 0:
+                return DEADLINE, None
+            self._h.setOptionValue("time_limit", float(max(left, MIN_TIME_LIMIT_S)) if np.isfinite(left)
+                                   else highspy.kHighsInf)
             self._h.run()
             status = self._h.getModelStatus()
+            if status == highspy.HighsModelStatus.kTimeLimit:
+                return DEADLINE, None
             if status == highspy.HighsModelStatus.kInfeasible:
                 return "infeasible", None
             if status != highspy.HighsModelStatus.kOptimal:
@@ -170,11 +187,17 @@ class SchurSDP:
         self._lin_cache = (key, (A, b))
         return A, b
 
-    def solve(self, C: np.ndarray, L: np.ndarray) -> tuple[str, np.ndarray | None]:
+    def solve(self, C: np.ndarray, L: np.ndarray, deadline: float | None = None
+              ) -> tuple[str, np.ndarray | None]:
         """Solve with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv); return (status, v).
 
-        Lazy rows the solution violates are added and the SDP re-solved until none is."""
+        Lazy rows the solution violates are added and the SDP re-solved until none is.
+        ``deadline`` (perf_counter value) becomes Clarabel's time limit."""
         for _ in range(MAX_CUT_ROUNDS):
+            left = time_left(deadline)
+            if left <= 0:
+                return DEADLINE, None
+            self.settings.time_limit = float(max(left, MIN_TIME_LIMIT_S)) if np.isfinite(left) else np.inf
             status, v = self._solve_once(C, L)
             if v is None:
                 return status, None
@@ -202,6 +225,8 @@ class SchurSDP:
         solver = clarabel.DefaultSolver(self.P, self.q, A, bvec, cones, self.settings)
         sol = solver.solve()
         status = str(sol.status)
+        if status == "MaxTime":
+            return DEADLINE, None
         if status.endswith("Solved"):  # Solved or AlmostSolved
             return "optimal", np.asarray(sol.x[: self.nv], float)
         return status, None

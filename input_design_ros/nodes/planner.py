@@ -81,7 +81,12 @@ class Planner(Node):
                                       max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"])
         self.get_logger().info(
             f"{self.method}: {settings.horizon_steps}-sample epochs ({settings.horizon_steps * s.dt:g} s)"
-            f"{', lockstep' if lockstep else ''}; excitation {'on' if self.params['enabled'] else 'off'}")
+            f"{', lockstep' if lockstep else ''}; excitation {'on' if self.params['enabled'] else 'off'}; "
+            f"solve deadline {self._deadline_text()}")
+
+    def _deadline_text(self) -> str:
+        d = self.streamer.settings.deadline_s
+        return "none" if d is None else f"{d:.3g} s"
 
     def _on_params(self, params) -> SetParametersResult:
         for p in params:

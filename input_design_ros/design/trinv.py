@@ -1,0 +1,255 @@
+"""A structure-exploiting interior-point method for one SDP step of the convex–concave planner.
+
+Each CCP step of the ``sdp`` planner is ``min tr W_hat(v)^-1`` over the design polytope, with
+``W_hat(v) = C + sum_i v_i L_i`` affine (d x d, positive definite near the linearisation point)
+and v the H*m stacked inputs.  Clarabel solves it as a generic SDP through the Schur complement
+``[[Y, I], [I, W_hat]] >= 0``, which puts a dense (d(d+1)/2) x (H*m) block into every one of its
+KKT systems.  Here the objective stays what it is, a smooth convex function of v, and a
+primal–dual interior-point method (Mehrotra predictor–corrector) runs on the polytope alone:
+
+- value ``tr A``, gradient ``g_i = -<L_i, A^2>`` and exact Hessian
+  ``H_ij = 2 tr(A L_i A L_j A) = 2 <V_i, V_j>`` with ``A = W_hat^-1 = R R^T`` and
+  ``V_i = R^T L_i A``: two batched GEMMs and one SYRK (dense BLAS, d^2 (H m)^2 / 2 flops);
+- the constraints ``G v <= h`` (box, slew, trim return, the lazy state rows that have joined)
+  and ``A_eq v = b_eq`` (terminal hold, plus every inequality pair of zero width, which has
+  no interior: a pinned input's slew rows, a trim return with tolerance 0) enter the Newton
+  system ``[[H + G^T diag(z/s) G, A_eq^T], [A_eq, -reg]]``;
+- every step keeps ``W_hat`` positive definite (Cholesky test, halving) and the slacks and
+  multipliers positive (fraction to the boundary).
+
+Units: whatever the problem is in (the planner passes normalised units).  The objective is
+divided by its value at the start, so the tolerances are relative.
+
+It starts from any point where ``W_hat`` is positive definite (the linearisation point, which
+the CCP keeps feasible); infeasibility in the slacks is driven out by the method itself, so no
+phase 1 is needed.  A status other than ``optimal`` tells the caller to fall back (Clarabel).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from scipy.linalg.blas import dsyrk
+from threadpoolctl import ThreadpoolController
+
+from .problem import LinearConstraints
+from .solvers import DEADLINE
+
+OPTIMAL = "optimal"
+MAX_ITERS = "max_iters"
+NUMERICAL = "numerical_error"
+NOT_PD = "not_positive_definite"
+
+MAX_CUT_ROUNDS = 20
+STEP_TO_BOUNDARY = 0.99
+S_FLOOR = 0.1  # initial slack floor (the problem is in normalised units)
+# A two-sided pair narrower than this (relative to its right-hand sides) is an equality.
+PAIR_WIDTH = 1e-10
+# One BLAS thread: the matrices are small (a few hundred rows), and on a shared 2-core machine
+# OpenBLAS' threads fought the node's other work: a 420x420 Cholesky took 0.35 s with the
+# default threads and 2.7 ms with one (load average 5.7, measured in this session).
+_BLAS = ThreadpoolController()
+# The dual residual floors near 1e-8 (the Hessian's conditioning near the boundary).
+DUAL_TOL = 1e-7
+
+
+def _pairs(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) of rows with A_j = -A_i exactly (both as given)."""
+    if A.shape[0] == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    key = A @ np.random.default_rng(0).standard_normal(A.shape[1])
+    order = np.argsort(key)
+    ks = key[order]
+    first, second = [], []
+    used = np.zeros(A.shape[0], bool)
+    for i in np.flatnonzero(key > 0):
+        pos = np.searchsorted(ks, -key[i])
+        for cand in (pos - 1, pos, pos + 1):
+            if 0 <= cand < ks.size:
+                j = order[cand]
+                if not used[j] and not used[i] and j != i and np.array_equal(A[j], -A[i]):
+                    first.append(i)
+                    second.append(j)
+                    used[i] = used[j] = True
+                    break
+    return np.array(first, int), np.array(second, int)
+
+
+class TraceInverseIPM:
+    """``min tr W_hat(v)^-1`` over the design constraints; built once per problem.
+
+    cons: the problem's :class:`LinearConstraints`; lazy rows join when a solution violates
+    them and stay for later solves (the active set is shared across CCP iterations).
+    """
+
+    def __init__(self, cons: LinearConstraints, tol: float = 1e-9, max_iters: int = 80):
+        self.cons = cons
+        self.nv = cons.lb.size
+        self.tol = tol
+        self.max_iters = max_iters
+        lazy = np.zeros(cons.b_ub.size, bool) if cons.lazy is None else cons.lazy
+        self.active = ~lazy
+        self._built_for = None
+        self.iterations = 0  # IPM iterations of the last solve (all cut rounds)
+
+    # -- constraint matrices ------------------------------------------------------------------
+    def _build(self) -> None:
+        key = int(self.active.sum())
+        if self._built_for == key:
+            return
+        cons, nv = self.cons, self.nv
+        rows = np.flatnonzero(self.active)
+        A, b = cons.A_ub[rows], cons.b_ub[rows]
+        i, j = _pairs(A, b)
+        width = b[i] + b[j]
+        flat = width <= PAIR_WIDTH * (1.0 + np.abs(b[i]) + np.abs(b[j]))
+        eq_rows = [cons.A_eq, A[i[flat]]]
+        eq_rhs = [cons.b_eq, 0.5 * (b[i[flat]] - b[j[flat]])]
+        keep = np.ones(rows.size, bool)
+        keep[i[flat]] = keep[j[flat]] = False
+        pinned = cons.ub - cons.lb <= PAIR_WIDTH * (1.0 + np.abs(cons.lb) + np.abs(cons.ub))
+        free = np.flatnonzero(~pinned)
+        eye = sp.eye(nv, format="csr")
+        eq_rows.append(eye[np.flatnonzero(pinned)].toarray())
+        eq_rhs.append(0.5 * (cons.lb + cons.ub)[pinned])
+        self.G = sp.vstack([sp.csr_matrix(A[keep]), eye[free], -eye[free]], format="csr")
+        self.GT = self.G.T.tocsr()
+        self.h = np.concatenate([b[keep], cons.ub[free], -cons.lb[free]])
+        self.A_eq = np.vstack(eq_rows)
+        self.b_eq = np.concatenate(eq_rhs)
+        self._built_for = key
+
+    # -- the public solve ---------------------------------------------------------------------
+    def solve(self, C: np.ndarray, L: np.ndarray, v0: np.ndarray,
+              deadline: float | None = None) -> tuple[str, np.ndarray | None]:
+        """Minimise with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv) from v0 (nv,).
+
+        Returns (status, v); v is None unless status is ``optimal``.  ``deadline`` is a
+        ``time.perf_counter()`` value: past it the solve stops with status ``deadline``."""
+        Lt = np.ascontiguousarray(np.moveaxis(L, 2, 0))  # (nv, d, d)
+        v = np.asarray(v0, float).copy()
+        self.iterations = 0
+        for _ in range(MAX_CUT_ROUNDS):
+            self._build()
+            with _BLAS.limit(limits=1, user_api="blas"):
+                status, v_new = self._ipm(C, Lt, v, deadline)
+            if v_new is None:
+                return status, None
+            v = v_new
+            cut = self.cons.violated(v, np.flatnonzero(~self.active), tol=1e-7)
+            if cut.size == 0:
+                return OPTIMAL, v
+            self.active[cut] = True
+        return "cut rounds exhausted", None
+
+    # -- the method ---------------------------------------------------------------------------
+    def _eval(self, C, Lt, v, scale, hessian=True):
+        d = C.shape[0]
+        W = C + np.tensordot(Lt, v, axes=(0, 0))
+        try:
+            Lc = np.linalg.cholesky(0.5 * (W + W.T))
+        except np.linalg.LinAlgError:
+            return None
+        Rt = sla.solve_triangular(Lc, np.eye(d), lower=True)  # R^T = Lc^-1, A = R R^T
+        A = Rt.T @ Rt
+        f = scale * np.trace(A)
+        g = -scale * (Lt.reshape(Lt.shape[0], -1) @ (A @ A).ravel())
+        if not hessian:
+            return f, g, None
+        nv = Lt.shape[0]
+        X = (Lt.reshape(nv * d, d) @ A).reshape(nv, d, d)  # L_i A
+        V = (Rt @ X).reshape(nv, d * d)  # R^T L_i A, batched over i
+        return f, g, dsyrk(2.0 * scale, V)  # upper triangle of 2 V V^T (the rest is not read)
+
+    def _ipm(self, C, Lt, v, deadline):
+        G, GT, h, Ae, be = self.G, self.GT, self.h, self.A_eq, self.b_eq
+        p, ne, nv = h.size, be.size, self.nv
+        first = self._eval(C, Lt, v, 1.0, hessian=False)
+        if first is None:
+            return NOT_PD, None
+        scale = 1.0 / max(first[0], 1e-300)
+        f, g, Hf = self._eval(C, Lt, v, scale)
+        slack = h - G @ v
+        # Slacks at least S_FLOOR and multipliers of the gradient's size spread over the
+        # inputs: 11-13 iterations on the benchmark cases, against 30-80 when the start sits
+        # on the boundary with small multipliers (measured with both starts in this session).
+        s = np.maximum(slack, S_FLOOR)
+        z = np.full(p, float(np.max(np.abs(g))) / max(nv, 1) ** 0.5)
+        y = np.zeros(ne)
+        reg = 1e-11
+        h_norm = 1.0 + float(np.max(np.abs(h), initial=0.0))
+        e_norm = 1.0 + float(np.max(np.abs(be), initial=0.0))
+        for it in range(1, self.max_iters + 1):
+            self.iterations += 1
+            if deadline is not None and time.perf_counter() > deadline:
+                return DEADLINE, None
+            r_d = g + GT @ z + (Ae.T @ y if ne else 0.0)
+            r_p = G @ v + s - h
+            r_e = Ae @ v - be if ne else np.zeros(0)
+            mu = float(s @ z) / p if p else 0.0
+            if (np.max(np.abs(r_d)) <= DUAL_TOL * (1.0 + np.max(np.abs(g)))
+                    and np.max(np.abs(r_p), initial=0.0) <= self.tol * h_norm
+                    and np.max(np.abs(r_e), initial=0.0) <= self.tol * e_norm
+                    and mu * p <= self.tol * max(1.0, abs(f))):
+                return OPTIMAL, v
+            w = z / s
+            K = Hf + (GT @ sp.diags(w) @ G).toarray()
+            K[np.diag_indices(nv)] += reg * (1.0 + np.abs(np.diag(K)).max())
+            try:
+                if ne:
+                    K = np.triu(K) + np.triu(K, 1).T
+                    KKT = np.block([[K, Ae.T], [Ae, -reg * np.eye(ne)]])
+                    fac = ("lu", sla.lu_factor(KKT, check_finite=False))
+                else:
+                    fac = ("chol", sla.cho_factor(K, lower=False, check_finite=False))
+            except (np.linalg.LinAlgError, ValueError):
+                return NUMERICAL, None
+
+            res = (r_d, r_p, r_e)
+            dv, dy, ds, dz = _newton(fac, G, GT, s, z, s * z, res)
+            a_aff = min(_max_step(s, ds), _max_step(z, dz))
+            mu_aff = float((s + a_aff * ds) @ (z + a_aff * dz)) / p if p else 0.0
+            sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
+            dv, dy, ds, dz = _newton(fac, G, GT, s, z, s * z + ds * dz - sigma * mu, res)
+            if not (np.all(np.isfinite(dv)) and np.all(np.isfinite(dz))):
+                return NUMERICAL, None
+            alpha = min(1.0, STEP_TO_BOUNDARY * _max_step(s, ds), STEP_TO_BOUNDARY * _max_step(z, dz))
+            for _ in range(40):
+                ev = self._eval(C, Lt, v + alpha * dv, scale)
+                if ev is not None and np.isfinite(ev[0]):
+                    break
+                alpha *= 0.5
+            else:
+                return NUMERICAL, None
+            v = v + alpha * dv
+            s = s + alpha * ds
+            z = z + alpha * dz
+            y = y + alpha * dy
+            f, g, Hf = ev
+        return MAX_ITERS, None
+
+
+def _newton(fac, G, GT, s, z, r_c, res):
+    """Newton direction (dv, dy, ds, dz) for complementarity target r_c, residuals res."""
+    r_d, r_p, r_e = res
+    nv = r_d.size
+    rhs = -r_d + GT @ ((r_c - z * r_p) / s)
+    if fac[0] == "lu":
+        sol = sla.lu_solve(fac[1], np.concatenate([rhs, -r_e]), check_finite=False)
+        dv, dy = sol[:nv], sol[nv:]
+    else:
+        dv, dy = sla.cho_solve(fac[1], rhs, check_finite=False), np.zeros(0)
+    ds = -r_p - G @ dv
+    dz = (-r_c - z * ds) / s
+    return dv, dy, ds, dz
+
+
+def _max_step(x: np.ndarray, dx: np.ndarray) -> float:
+    """Largest a <= 1 with x + a dx >= 0 (x > 0)."""
+    neg = dx < 0
+    if not np.any(neg):
+        return 1.0
+    return float(min(1.0, np.min(-x[neg] / dx[neg])))
