@@ -197,10 +197,15 @@ def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> Pla
             it -= 1
             break
         st, v_new = step.solve(v, deadline)
+        if st == DEADLINE:
+            status = DEADLINE
+            if v_new is not None and problem.constraints.violation(v_new) <= FEAS_TOL:
+                v_new = np.clip(v_new, problem.constraints.lb, problem.constraints.ub)
+                if problem.objective(v_new) < f:  # a feasible IPM iterate that already improves
+                    v = v_new
+                    history.append(problem.objective(v))
+            break
         if v_new is None:
-            if st == DEADLINE:
-                status = DEADLINE
-                break
             if it == 1:
                 return _finish(problem, "sdp", SOLVER_ERROR, v, 0, t0, history,
                                f"SDP step: {st}; returning the feasible starting plan")

@@ -18,6 +18,7 @@ from ..identification import LeastSquaresFit, Scaling
 from . import baselines
 from .ccp import DEADLINE, OPTIMAL, PlanResult, fallback, past, plan_ccp
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign
+from .solvers import one_blas_thread
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
@@ -161,6 +162,11 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    with one_blas_thread():
+        return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start)
+
+
+def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Plan:
     t0 = time.perf_counter()
     deadline = None if settings.deadline_s is None else t0 + float(settings.deadline_s)
     notes = []

@@ -15,6 +15,7 @@ import clarabel
 import highspy
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import ThreadpoolController
 
 from .problem import DesignProblem, LinearConstraints
 
@@ -38,6 +39,16 @@ _swallow_highs_banner()
 
 
 MAX_CUT_ROUNDS = 20
+# One BLAS thread while planning: the matrices are small (a few hundred rows), and on a shared
+# 2-core machine OpenBLAS' threads fought the node's other work: a 420x420 Cholesky took 0.35 s
+# with the default threads and 2.7 ms with one (load average 5.7, measured in this session).
+_BLAS = ThreadpoolController()
+
+
+def one_blas_thread():
+    """Context manager: BLAS on one thread inside it (threadpoolctl; nests)."""
+    return _BLAS.limit(limits=1, user_api="blas")
+
 DEADLINE = "deadline"  # the status a solve stopped by its deadline returns
 # Solver time limits are floored here: HiGHS and Clarabel treat 0 as "no limit" or refuse it.
 MIN_TIME_LIMIT_S = 1e-4

@@ -33,10 +33,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.linalg.blas import dsyrk
-from threadpoolctl import ThreadpoolController
 
 from .problem import LinearConstraints
-from .solvers import DEADLINE
+from .solvers import DEADLINE, one_blas_thread
 
 OPTIMAL = "optimal"
 MAX_ITERS = "max_iters"
@@ -48,12 +47,13 @@ STEP_TO_BOUNDARY = 0.99
 S_FLOOR = 0.1  # initial slack floor (the problem is in normalised units)
 # A two-sided pair narrower than this (relative to its right-hand sides) is an equality.
 PAIR_WIDTH = 1e-10
-# One BLAS thread: the matrices are small (a few hundred rows), and on a shared 2-core machine
-# OpenBLAS' threads fought the node's other work: a 420x420 Cholesky took 0.35 s with the
-# default threads and 2.7 ms with one (load average 5.7, measured in this session).
-_BLAS = ThreadpoolController()
-# The dual residual floors near 1e-8 (the Hessian's conditioning near the boundary).
-DUAL_TOL = 1e-7
+# Stop when the largest of the relative dual, primal and equality residuals and the relative
+# gap is below the solver's tol (1e-7).  Near the end the multipliers of active rows grow and
+# the Newton system's conditioning puts a floor of ~1e-7 under the dual residual; once the gap
+# is below STALL_GAP the best iterate is taken if it is within ACCEPT.
+STALL_GAP = 1e-13
+ACCEPT = 1e-6
+FEAS_TOL = 1e-9  # a deadline iterate is returned only if it meets the rows to this (relative)
 
 
 def _pairs(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +85,7 @@ class TraceInverseIPM:
     them and stay for later solves (the active set is shared across CCP iterations).
     """
 
-    def __init__(self, cons: LinearConstraints, tol: float = 1e-9, max_iters: int = 80):
+    def __init__(self, cons: LinearConstraints, tol: float = 1e-7, max_iters: int = 60):
         self.cons = cons
         self.nv = cons.lb.size
         self.tol = tol
@@ -94,6 +94,7 @@ class TraceInverseIPM:
         self.active = ~lazy
         self._built_for = None
         self.iterations = 0  # IPM iterations of the last solve (all cut rounds)
+        self.trace: list | None = None  # set to [] to record (f, |r_d|, |r_p|, mu, alpha) per iteration
 
     # -- constraint matrices ------------------------------------------------------------------
     def _build(self) -> None:
@@ -134,7 +135,7 @@ class TraceInverseIPM:
         self.iterations = 0
         for _ in range(MAX_CUT_ROUNDS):
             self._build()
-            with _BLAS.limit(limits=1, user_api="blas"):
+            with one_blas_thread():
                 status, v_new = self._ipm(C, Lt, v, deadline)
             if v_new is None:
                 return status, None
@@ -182,19 +183,28 @@ class TraceInverseIPM:
         reg = 1e-11
         h_norm = 1.0 + float(np.max(np.abs(h), initial=0.0))
         e_norm = 1.0 + float(np.max(np.abs(be), initial=0.0))
-        for it in range(1, self.max_iters + 1):
+        best_merit, best_v = np.inf, None
+        for _ in range(self.max_iters):
             self.iterations += 1
-            if deadline is not None and time.perf_counter() > deadline:
-                return DEADLINE, None
             r_d = g + GT @ z + (Ae.T @ y if ne else 0.0)
             r_p = G @ v + s - h
             r_e = Ae @ v - be if ne else np.zeros(0)
             mu = float(s @ z) / p if p else 0.0
-            if (np.max(np.abs(r_d)) <= DUAL_TOL * (1.0 + np.max(np.abs(g)))
-                    and np.max(np.abs(r_p), initial=0.0) <= self.tol * h_norm
-                    and np.max(np.abs(r_e), initial=0.0) <= self.tol * e_norm
-                    and mu * p <= self.tol * max(1.0, abs(f))):
+            merit = max(float(np.max(np.abs(r_d))) / (1.0 + float(np.max(np.abs(g)))),
+                        float(np.max(np.abs(r_p), initial=0.0)) / h_norm,
+                        float(np.max(np.abs(r_e), initial=0.0)) / e_norm,
+                        mu * p / max(1.0, abs(f)))
+            if merit < best_merit:
+                best_merit, best_v = merit, v
+            if merit <= self.tol:
                 return OPTIMAL, v
+            if mu * p <= STALL_GAP * max(1.0, abs(f)):
+                # Complementarity is exhausted; what is left is the dual residual's floor.
+                break
+            if deadline is not None and time.perf_counter() > deadline:
+                feasible = (np.max(G @ v - h, initial=0.0) <= FEAS_TOL * h_norm
+                            and np.max(np.abs(r_e), initial=0.0) <= FEAS_TOL * e_norm)
+                return DEADLINE, (v if feasible and f < 1.0 else None)
             w = z / s
             K = Hf + (GT @ sp.diags(w) @ G).toarray()
             K[np.diag_indices(nv)] += reg * (1.0 + np.abs(np.diag(K)).max())
@@ -224,11 +234,16 @@ class TraceInverseIPM:
                 alpha *= 0.5
             else:
                 return NUMERICAL, None
+            if self.trace is not None:
+                self.trace.append((f, float(np.max(np.abs(r_d))), float(np.max(np.abs(r_p), initial=0.0)),
+                                   mu, alpha, sigma))
             v = v + alpha * dv
             s = s + alpha * ds
             z = z + alpha * dz
             y = y + alpha * dy
             f, g, Hf = ev
+        if best_merit <= ACCEPT:
+            return OPTIMAL, best_v
         return MAX_ITERS, None
 
 
