@@ -53,6 +53,9 @@ PAIR_WIDTH = 1e-10
 # is below STALL_GAP the best iterate is taken if it is within ACCEPT.
 STALL_GAP = 1e-13
 ACCEPT = 1e-6
+# W_hat counts as singular below this share of its largest eigenvalue (tr W_hat^-1 then
+# carries no usable curvature and the step is halved).
+EIG_FLOOR = 1e-14
 FEAS_TOL = 1e-9  # a deadline iterate is returned only if it meets the rows to this (relative)
 
 
@@ -148,22 +151,37 @@ class TraceInverseIPM:
 
     # -- the method ---------------------------------------------------------------------------
     def _eval(self, C, Lt, v, scale, hessian=True):
+        """(f, g, upper triangle of the Hessian) of ``scale * tr W_hat(v)^-1``, None if W_hat
+        is not positive definite.
+
+        In the eigenbasis ``W_hat = U diag(1/lam) U^T`` (lam the eigenvalues of A = W_hat^-1)
+        with ``M_i = U^T L_i U``: ``g_i = -sum_a lam_a^2 M_i[a,a]`` and
+        ``H_ij = 2 sum_ab w_ab M_i[a,b] M_j[a,b]``, ``w_ab = lam_a lam_b (lam_a + lam_b) / 2``;
+        over the upper triangle that is ``2 V V^T`` with V (nv, d(d+1)/2): half the columns
+        of the Cholesky form ``V_i = R^T L_i A``, the same numbers."""
         d = C.shape[0]
         W = C + np.tensordot(Lt, v, axes=(0, 0))
         try:
-            Lc = np.linalg.cholesky(0.5 * (W + W.T))
+            mu, U = np.linalg.eigh(0.5 * (W + W.T))
         except np.linalg.LinAlgError:
             return None
-        Rt = sla.solve_triangular(Lc, np.eye(d), lower=True)  # R^T = Lc^-1, A = R R^T
-        A = Rt.T @ Rt
-        f = scale * np.trace(A)
-        g = -scale * (Lt.reshape(Lt.shape[0], -1) @ (A @ A).ravel())
+        if not mu[0] > EIG_FLOOR * max(mu[-1], 0.0):
+            return None
+        lam = 1.0 / mu
+        f = scale * float(lam.sum())
+        nv = Lt.shape[0]
+        M = U.T @ (Lt.reshape(nv * d, d) @ U).reshape(nv, d, d)  # U^T L_i U, batched over i
+        g = -scale * (M.reshape(nv, d * d)[:, ::d + 1] @ (lam * lam))
         if not hessian:
             return f, g, None
-        nv = Lt.shape[0]
-        X = (Lt.reshape(nv * d, d) @ A).reshape(nv, d, d)  # L_i A
-        V = (Rt @ X).reshape(nv, d * d)  # R^T L_i A, batched over i
+        iu, ju = self._triu(d)
+        w = lam[iu] * lam[ju] * (lam[iu] + lam[ju]) * np.where(iu == ju, 0.5, 1.0)
+        V = M[:, iu, ju] * np.sqrt(w)
         return f, g, dsyrk(2.0 * scale, V)  # upper triangle of 2 V V^T (the rest is not read)
+
+    @staticmethod
+    def _triu(d):
+        return np.triu_indices(d)
 
     def _ipm(self, C, Lt, v, deadline):
         G, GT, h, Ae, be = self.G, self.GT, self.h, self.A_eq, self.b_eq
