@@ -34,6 +34,7 @@ Bad arguments (NaN, wrong shapes, negative ``delta_max``, ``u_min > u_max``, ``H
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from dataclasses import dataclass
 from fractions import Fraction
@@ -467,13 +468,27 @@ def _unit_signal(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     return np.cos(theta + phi).sum(axis=1)
 
 
-def _optimise_phases(theta, start_list, iters):
+def _stop_at(deadline):
+    """An L-BFGS-B callback that ends the run at ``deadline`` (None: no callback)."""
+    if deadline is None:
+        return None
+
+    def callback(intermediate_result):
+        if time.perf_counter() >= deadline:
+            raise StopIteration
+
+    return callback
+
+
+def _optimise_phases(theta, start_list, iters, deadline=None):
     """Minimise the sampled peak-to-peak of sum_i cos(theta[:, i] + phi_i) (RPF up to a constant,
     since the rms is fixed by the amplitudes) from each start; return the best phases found.
 
     Surrogate: soft-max(s) + soft-max(-s) with log-sum-exp at increasing sharpness
     ``beta = p / rms``, p in (4, 16, 64), each stage L-BFGS-B with analytic gradient and at most
     ``iters`` iterations. Every stage's iterate is scored by the true peak-to-peak.
+    ``deadline`` (a ``time.perf_counter()`` value): stop there with the best phases so far (the
+    first start, Schroeder's, is always scored).
     """
     M = theta.shape[1]
     rms = math.sqrt(M / 2.0)
@@ -503,8 +518,10 @@ def _optimise_phases(theta, start_list, iters):
         if iters <= 0:
             continue
         for p in (4.0, 16.0, 64.0):
+            if deadline is not None and time.perf_counter() >= deadline:
+                return best_phi
             res = optimize.minimize(fg, phi, args=(p / rms,), jac=True, method="L-BFGS-B",
-                                    options={"maxiter": int(iters)})
+                                    options={"maxiter": int(iters)}, callback=_stop_at(deadline))
             phi = res.x
             v = ptp(phi)
             if v < best - 1e-12:
@@ -523,7 +540,8 @@ def _zero_crossing_shift(s: np.ndarray) -> int:
 
 
 def orthogonal_multisine(H, dt, m, amplitude, f_min, f_max, delta_max, u_prev, u_min, u_max, seed,
-                         n_components=None, phase_iters=100, n_starts=4, phases="optimized"):
+                         n_components=None, phase_iters=100, n_starts=4, phases="optimized",
+                         deadline=None):
     """Mutually orthogonal, phase-optimised multisines after Morelli (2021).
 
     Morelli, "Optimal input design for aircraft stability and control flight testing", J. Optim.
@@ -606,7 +624,7 @@ def orthogonal_multisine(H, dt, m, amplitude, f_min, f_max, delta_max, u_prev, u
             phi = rng.uniform(0.0, 2.0 * np.pi, M)
         else:
             starts = [schroeder] + [rng.uniform(0.0, 2.0 * np.pi, M) for _ in range(n_starts - 1)]
-            phi = _optimise_phases(theta, starts, phase_iters)
+            phi = _optimise_phases(theta, starts, phase_iters, deadline)
         s = _unit_signal(theta, phi)
         sh = _zero_crossing_shift(s)
         shifts[j] = sh

@@ -42,6 +42,7 @@ MAX_ITERS = "max_iters"  # iteration cap reached; the plan is the best feasible 
 DEADLINE = "deadline"  # stopped on the deadline; the plan is the best feasible iterate so far
 INFEASIBLE = "infeasible"  # no plan satisfies the constraints: the fallback plan
 SOLVER_ERROR = "solver_error"  # a solver failed before any iterate: the fallback (or the start)
+INVALID = "invalid"  # NaN/inf or wrong sizes in the data or settings: a safe hold, no model
 USABLE = (OPTIMAL, MAX_ITERS, DEADLINE)
 SDP_SOLVERS = ("ipm", "clarabel")
 

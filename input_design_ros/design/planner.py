@@ -16,8 +16,8 @@ import numpy as np
 
 from ..identification import LeastSquaresFit, Scaling
 from . import baselines
-from .ccp import DEADLINE, OPTIMAL, PlanResult, fallback, past, plan_ccp
-from .problem import DesignProblem, DesignSpec, InfeasibleDesign
+from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
+from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
 from .solvers import one_blas_thread
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
@@ -128,8 +128,9 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
 
 
 def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndarray, m: int,
-                    seed: int) -> np.ndarray:
-    """(H, m) baseline sequence in data units within the same amplitude and slew limits."""
+                    seed: int, deadline: float | None = None) -> np.ndarray:
+    """(H, m) baseline sequence in data units within the same amplitude and slew limits.
+    ``deadline`` (perf_counter value) bounds the multisine's phase optimisation."""
     s = problem_settings
     H = s.horizon_steps
     lo, hi = s.input_box()
@@ -141,7 +142,7 @@ def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndar
         f_min = s.f_min if s.f_min is not None else 1.0 / (H * s.dt)
         amp = 0.5 * (hi - lo)
         return baselines.orthogonal_multisine(H, s.dt, m, amp, f_min, f_max, delta, u_prev,
-                                              lo, hi, seed).u
+                                              lo, hi, seed, deadline=deadline).u
     if method == "random":
         return baselines.random_markov(H, m, delta, u_prev, lo, hi, seed)
     if method == "prbs":
@@ -162,8 +163,35 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    t0 = time.perf_counter()
     with one_blas_thread():
-        return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start)
+        try:
+            return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # NaN/inf or sizes in data or settings
+            return _invalid_plan(method, settings, x0, u_prev, fit.m, f"{type(exc).__name__}: {exc}", t0)
+
+
+def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
+    """The safe plan when the data or settings are unusable (NaN/inf, wrong sizes): per input,
+    the last input moved into the box at the slew limit; where the last input is not a finite
+    number of the right size, the box centre; where the box is not finite either, 0.  x holds
+    x0 for every step (no model to predict with), objective is NaN: status ``invalid`` says so."""
+    H = max(int(settings.horizon_steps), 0)
+    lo, hi = (np.broadcast_to(np.asarray(b, float).reshape(-1), (m,)).copy()
+              if np.size(b) in (1, m) else np.full(m, np.nan) for b in settings.input_box())
+    delta = np.asarray(settings.delta_max, float).reshape(-1)
+    delta = np.broadcast_to(delta, (m,)).copy() if delta.size in (1, m) else np.full(m, np.nan)
+    prev = np.asarray(u_prev, float).reshape(-1)
+    prev = prev if prev.size == m else np.full(m, np.nan)
+    centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    start = np.where(np.isfinite(prev), prev, centre)
+    box_ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
+    target = np.where(box_ok, np.clip(start, np.where(box_ok, lo, 0), np.where(box_ok, hi, 0)), start)
+    step = np.where(np.isfinite(delta) & (delta >= 0) & np.isfinite(prev), delta, np.inf)
+    u = ramp_to(start, target, step, H) if H else np.zeros((0, m))
+    x0 = np.asarray(x0, float).reshape(-1)
+    return Plan(method, INVALID, u, np.tile(x0, (H + 1, 1)), float("nan"),
+                time.perf_counter() - t0, 0, [], message, feasible=False)
 
 
 def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Plan:
@@ -184,12 +212,13 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
             res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
                            "holding the last input", t0)
             return _finalise(res, problem, scaling, settings, u_prev, t0)
-        u = baseline_inputs(method, settings, u_prev, fit.m, seed)
+        u = baseline_inputs(method, settings, u_prev, fit.m, seed, deadline)
         v = scaling.u(u.T).T.reshape(-1)
         violation = problem.constraints.violation(v)
         f = problem.objective(v)
-        out = Plan(method, OPTIMAL, u, scaling.x_data(problem.states(v).T).T, f,
-                   time.perf_counter() - t0, 0, [f])
+        # A multisine whose phase optimisation the deadline cut short says so.
+        out = Plan(method, DEADLINE if past(deadline) else OPTIMAL, u,
+                   scaling.x_data(problem.states(v).T).T, f, time.perf_counter() - t0, 0, [f])
         out.feasible = violation <= FEASIBLE_TOL
         if not out.feasible:
             out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
@@ -203,7 +232,7 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
         for b in settings.starts:
             if past(deadline):
                 break
-            u = baseline_inputs(b, settings, u_prev, fit.m, seed)
+            u = baseline_inputs(b, settings, u_prev, fit.m, seed, deadline)
             init.append(scaling.u(u.T).T.reshape(-1))
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
     kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)

@@ -116,8 +116,8 @@ class DesignProblem:
         n, m, H, s = self.n, self.m, self.H, self.spec
         if self.A.shape != (n, n):
             raise ValueError(f"A is {self.A.shape}, expected ({n}, {n})")
-        if H < 2:
-            raise ValueError(f"horizon must be at least 2 steps, got {H}")
+        if H < 1:
+            raise ValueError(f"horizon must be at least 1 step, got {H}")
         if not np.isfinite(self.sigma2) or self.sigma2 <= 0:
             raise ValueError(f"sigma2 must be positive and finite, got {self.sigma2}")
         if self.W_past.shape != (self.d, self.d):
@@ -133,6 +133,21 @@ class DesignProblem:
         for name, arr in (("A", self.A), ("B", self.B), ("W_past", self.W_past)):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} contains NaN/inf")
+        for name, arr in (("x_min", s.x_min), ("x_max", s.x_max)):
+            if arr is not None:
+                arr = np.asarray(arr, float).reshape(-1)
+                if arr.size != n or np.any(np.isnan(arr)):
+                    raise ValueError(f"{name} must hold {n} numbers (+-inf for no bound), got {arr}")
+        if not (np.isfinite(s.beta) and s.beta >= 0):
+            raise ValueError(f"beta must be finite and >= 0, got {s.beta}")
+        if s.trim_return:
+            if any(not 0 <= int(i) < n for i in s.trim_return):
+                raise ValueError(f"trim_return indices {s.trim_return} outside 0..{n - 1}")
+            tol = np.asarray(0.0 if s.trim_return_tol is None else s.trim_return_tol, float)
+            target = np.zeros(n) if s.x_target is None else np.asarray(s.x_target, float)
+            if not (np.all(np.isfinite(tol)) and np.all(tol >= 0) and np.all(np.isfinite(target))):
+                raise ValueError(f"trim return needs finite tolerances >= 0 and a finite target, "
+                                 f"got {tol} and {target}")
         if np.any(np.asarray(s.u_min) > np.asarray(s.u_max)):
             raise InfeasibleDesign(f"u_min > u_max: {s.u_min} > {s.u_max}")
         if np.any(np.asarray(s.delta_max) < 0):
@@ -213,14 +228,19 @@ class DesignProblem:
                 rhs += [np.array([target[i] + tl - c[i]]), np.array([c[i] - target[i] + tl])]
                 labels += [f"trim return x{i}"] * 2
                 lazy += [False] * 2
-        A_eq = np.zeros((0, nv))
+        A_eq, b_eq = np.zeros((0, nv)), np.zeros(0)
         if s.terminal_input_hold:
+            # u_{H-1} = u_{H-2}; with one step the input before is the last applied one.
             A_eq = np.zeros((m, nv))
             A_eq[:, (H - 1) * m:] = np.eye(m)
-            A_eq[:, (H - 2) * m:(H - 1) * m] -= np.eye(m)
+            if H >= 2:
+                A_eq[:, (H - 2) * m:(H - 1) * m] -= np.eye(m)
+                b_eq = np.zeros(m)
+            else:
+                b_eq = self.u_prev.copy()
         return LinearConstraints(
             A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), A_eq=A_eq,
-            b_eq=np.zeros(A_eq.shape[0]), lb=u_min, ub=u_max, labels=labels,
+            b_eq=b_eq, lb=u_min, ub=u_max, labels=labels,
             lazy=np.array(lazy, dtype=bool),
         )
 
