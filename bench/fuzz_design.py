@@ -360,6 +360,7 @@ def main(argv=None) -> dict:
             limiter["changed_beyond_tol" if big else "unchanged"] += 1
         if bad:
             failures.append({"seed": seed, "method": dr.method, "tags": dr.tags, "failures": bad})
+            log(f"FAIL seed {seed} {dr.method} {dr.tags}: {bad[0][:200]}")
         if (i + 1) % 250 == 0:
             log(f"{i + 1}/{args.n} draws, {len(failures)} failures, {time.perf_counter() - t_start:.0f} s")
     ov = np.array(overshoot) if overshoot else np.zeros(1)

@@ -206,12 +206,14 @@ def test_noise_free_data_still_plan():
 
 
 def test_ccp_rejects_nothing_silently():
-    """Unknown methods are a clear error; NaN states too (the caller logs and skips)."""
+    """Unknown methods are a clear error (a programming mistake); NaN states are data, so they
+    give the safe hold with status ``invalid`` and the reason, never an exception in a node."""
     fit, stats, scaling, X, U, settings, _ = random_case(1)
     with pytest.raises(ValueError, match="unknown method"):
         plan_inputs("newton", fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings)
-    with pytest.raises(ValueError, match="x0 must be finite"):
-        plan_inputs("lp", fit, stats.ZZ, scaling, np.full(fit.n, np.nan), U[:, -1], settings)
+    plan = plan_inputs("lp", fit, stats.ZZ, scaling, np.full(fit.n, np.nan), U[:, -1], settings)
+    assert plan.status == "invalid" and "x0 must be finite" in plan.message and not plan.feasible
+    check_limits(plan, settings, U[:, -1])
     spec = DesignSpec(5, -np.ones(fit.m), np.ones(fit.m), np.ones(fit.m))
     prob = DesignProblem(fit.A, fit.B, fit.sigma2, stats.ZZ, scaling.x(X[:, -1]),
                          scaling.u(U[:, -1]), spec)

@@ -51,6 +51,23 @@ def past(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() >= deadline
 
 
+class LazyLP:
+    """A :class:`LinearProgram` built on its first solve: building HiGHS' model is most of a
+    plan's set-up at large sizes (47 ms at n 15, m 6, H 133), wasted when the deadline has
+    passed and a feasible start is returned as it is."""
+
+    def __init__(self, cons):
+        self.cons = cons
+        self._lp = None
+
+    def solve(self, cost, deadline=None):
+        if self._lp is None and past(deadline):
+            return DEADLINE, None
+        if self._lp is None:
+            self._lp = LinearProgram(self.cons)
+        return self._lp.solve(cost, deadline)
+
+
 @dataclass
 class PlanResult:
     """A plan in planner coordinates.
@@ -78,15 +95,17 @@ class PlanResult:
 
 
 def _finish(problem: DesignProblem, method: str, status: str, v: np.ndarray, it: int, t0: float,
-            history: list[float], message: str = "") -> PlanResult:
-    v = np.clip(v, problem.constraints.lb, problem.constraints.ub)
+            history: list[float], message: str = "", clip: bool = True) -> PlanResult:
+    if clip:
+        v = np.clip(v, problem.constraints.lb, problem.constraints.ub)
     return PlanResult(method, status, problem.inputs(v).copy(), problem.states(v),
                       problem.objective(v), it, time.perf_counter() - t0, history, message)
 
 
 def fallback(problem: DesignProblem, method: str, status: str, message: str, t0: float) -> PlanResult:
     v = problem.hold_plan()
-    return _finish(problem, method, status, v, 0, t0, [], message)
+    # Not clipped: from a last input outside the box the hold ramps in at the slew limit.
+    return _finish(problem, method, status, v, 0, t0, [], message, clip=False)
 
 
 def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray],
@@ -132,7 +151,7 @@ def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray]
     if sdp_solver not in SDP_SOLVERS:
         raise ValueError(f"unknown sdp_solver {sdp_solver!r}; choose from {', '.join(SDP_SOLVERS)}")
     try:
-        lp = LinearProgram(problem.constraints)
+        lp = LazyLP(problem.constraints)
         candidates = list(init or []) + [sinusoid_start(problem, np.random.default_rng(seed))]
         status, v = feasible_start(problem, lp, candidates, deadline)
         if v is None:

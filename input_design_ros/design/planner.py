@@ -123,6 +123,8 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
     )
     # Noise-free data give sigma2 = 0: tr Gamma is then 0 for every plan, but its minimiser
     # (which scales linearly with sigma2) is still the informative plan, so design on a floor.
+    if not np.isfinite(fit.sigma2):
+        raise ValueError(f"sigma2 must be finite, got {fit.sigma2}")
     sigma2 = max(fit.sigma2, SIGMA2_FLOOR)
     return DesignProblem(fit.A, fit.B, sigma2, W_past, scaling.x(x0), scaling.u(u_prev), spec)
 
@@ -229,9 +231,9 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
     if not (method == "sdp" and settings.sdp_init == "sinusoid"):
         # The objective has many local optima; every planner starts from the best of a few
         # cheap feasible signals (the reference's sinusoid start is always among them).
+        # Drawn even past the deadline (each is bounded by it): a planner out of time returns
+        # the best of them, never a bare hold when a feasible start exists.
         for b in settings.starts:
-            if past(deadline):
-                break
             u = baseline_inputs(b, settings, u_prev, fit.m, seed, deadline)
             init.append(scaling.u(u.T).T.reshape(-1))
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
@@ -241,6 +243,9 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
     elif method == "sdp" and settings.sdp_init == "fw":
         # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
         start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
+        if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
+            start.method = "sdp"
+            return _finalise(start, problem, scaling, settings, u_prev, t0)
         res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed, **kw)
         if start.status == DEADLINE:
             res.status = DEADLINE
@@ -272,6 +277,9 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
 def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
     """Frank–Wolfe from the best of the LP plan and the starts: never worse than either."""
     lp = plan_ccp(problem, "lp", init, iters, tol, seed, deadline=deadline)
+    if lp.status == DEADLINE:  # no time for Frank-Wolfe: the LP's best is the plan
+        lp.method = "auto"
+        return lp
     cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
     res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline)
     res.method = "auto"
