@@ -126,8 +126,8 @@ def test_ipm_derivatives_match_finite_differences():
     C, L = problem.lmi_affine(problem.z_new(vc))
     ipm = TraceInverseIPM(problem.constraints)
     Lt = np.ascontiguousarray(np.moveaxis(L, 2, 0))
-    f, g, Hu = ipm._eval(C, Lt, vc, 1.0)
-    H = np.triu(Hu) + np.triu(Hu, 1).T
+    f, g, V = ipm._eval(C, Lt, vc, 1.0)
+    H = V @ V.T
     eps = 1e-5
     rng = np.random.default_rng(0)
     for _ in range(5):

@@ -56,6 +56,8 @@ ACCEPT = 1e-6
 # W_hat counts as singular below this share of its largest eigenvalue (tr W_hat^-1 then
 # carries no usable curvature and the step is halved).
 EIG_FLOOR = 1e-14
+# Woodbury when the Hessian's factor has fewer columns than this share of the inputs.
+WOODBURY_SHARE = 0.6
 FEAS_TOL = 1e-9  # a deadline iterate is returned only if it meets the rows to this (relative)
 
 
@@ -124,6 +126,18 @@ class TraceInverseIPM:
         self.h = np.concatenate([b[keep], cons.ub[free], -cons.lb[free]])
         self.A_eq = np.vstack(eq_rows)
         self.b_eq = np.concatenate(eq_rhs)
+        # Rows with at most two entries (box, slew) give a banded G^T W G; the others (trim
+        # return, state rows that joined) are few and join the Hessian's low-rank factor.
+        nnz = np.diff(self.G.indptr)
+        first = self.G.indices[self.G.indptr[:-1].clip(max=max(self.G.nnz - 1, 0))] if self.G.nnz else nnz
+        last = self.G.indices[(self.G.indptr[1:] - 1).clip(min=0)] if self.G.nnz else nnz
+        band = nnz <= 2
+        self.bw = int(np.max(np.where(band & (nnz > 0), np.abs(last - first), 0), initial=0))
+        self.Gb = self.G[np.flatnonzero(band)]
+        self.GbT = self.Gb.T.tocsr()
+        self.band_rows = np.flatnonzero(band)
+        self.dense_rows = np.flatnonzero(~band)
+        self.Gd = self.G[self.dense_rows].toarray()
         self._built_for = key
 
     # -- the public solve ---------------------------------------------------------------------
@@ -150,15 +164,47 @@ class TraceInverseIPM:
         return "cut rounds exhausted", None
 
     # -- the method ---------------------------------------------------------------------------
+    def _factor(self, V, w, reg):
+        """Factor the Newton matrix ``V V^T + G^T diag(w) G`` (with the equality rows, if any).
+
+        With few low-rank columns and no equalities: Woodbury over the banded part
+        ``D = Gb^T diag(w) Gb`` (box and slew rows, bandwidth m), so the work is one banded
+        Cholesky, k banded solves and a k x k Cholesky (k = d(d+1)/2 + dense rows) instead of a
+        dense (H m) x (H m) Cholesky.  Otherwise a dense factorisation."""
+        nv, ne = self.nv, self.b_eq.size
+        wd = w[self.dense_rows]
+        k = V.shape[1] + self.dense_rows.size
+        if ne == 0 and k < WOODBURY_SHARE * nv and self.bw < nv // 4:
+            D = (self.GbT @ sp.diags(w[self.band_rows]) @ self.Gb).tocsr()
+            bw = self.bw
+            ab = np.zeros((bw + 1, nv))
+            for off in range(bw + 1):
+                ab[bw - off, off:] = D.diagonal(off)
+            ab[bw] += reg * (1.0 + float(np.abs(ab[bw]).max()))
+            cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
+            U = np.hstack([V, self.Gd.T * np.sqrt(wd)]) if wd.size else V
+            Y = sla.cho_solve_banded((cb, False), U, check_finite=False)
+            S = U.T @ Y
+            S[np.diag_indices(k)] += 1.0
+            return ("wood", cb, Y, U, sla.cho_factor(S, lower=False, check_finite=False))
+        K = dsyrk(1.0, V) + (self.GT @ sp.diags(w) @ self.G).toarray()
+        K[np.diag_indices(nv)] += reg * (1.0 + np.abs(np.diag(K)).max())
+        if ne:
+            K = np.triu(K) + np.triu(K, 1).T
+            Ae = self.A_eq
+            KKT = np.block([[K, Ae.T], [Ae, -reg * np.eye(ne)]])
+            return ("lu", sla.lu_factor(KKT, check_finite=False))
+        return ("chol", sla.cho_factor(K, lower=False, check_finite=False))
+
     def _eval(self, C, Lt, v, scale, hessian=True):
-        """(f, g, upper triangle of the Hessian) of ``scale * tr W_hat(v)^-1``, None if W_hat
-        is not positive definite.
+        """(f, g, V) of ``scale * tr W_hat(v)^-1`` with Hessian ``V V^T`` (V nv x d(d+1)/2),
+        None if W_hat is not positive definite.
 
         In the eigenbasis ``W_hat = U diag(1/lam) U^T`` (lam the eigenvalues of A = W_hat^-1)
         with ``M_i = U^T L_i U``: ``g_i = -sum_a lam_a^2 M_i[a,a]`` and
         ``H_ij = 2 sum_ab w_ab M_i[a,b] M_j[a,b]``, ``w_ab = lam_a lam_b (lam_a + lam_b) / 2``;
-        over the upper triangle that is ``2 V V^T`` with V (nv, d(d+1)/2): half the columns
-        of the Cholesky form ``V_i = R^T L_i A``, the same numbers."""
+        over the upper triangle that is a Gram matrix over d(d+1)/2 columns: half those of
+        the Cholesky form ``V_i = R^T L_i A``, the same numbers."""
         d = C.shape[0]
         W = C + np.tensordot(Lt, v, axes=(0, 0))
         try:
@@ -176,8 +222,7 @@ class TraceInverseIPM:
             return f, g, None
         iu, ju = self._triu(d)
         w = lam[iu] * lam[ju] * (lam[iu] + lam[ju]) * np.where(iu == ju, 0.5, 1.0)
-        V = M[:, iu, ju] * np.sqrt(w)
-        return f, g, dsyrk(2.0 * scale, V)  # upper triangle of 2 V V^T (the rest is not read)
+        return f, g, M[:, iu, ju] * np.sqrt(2.0 * scale * w)  # Hessian = V V^T
 
     @staticmethod
     def _triu(d):
@@ -224,15 +269,8 @@ class TraceInverseIPM:
                             and np.max(np.abs(r_e), initial=0.0) <= FEAS_TOL * e_norm)
                 return DEADLINE, (v if feasible and f < 1.0 else None)
             w = z / s
-            K = Hf + (GT @ sp.diags(w) @ G).toarray()
-            K[np.diag_indices(nv)] += reg * (1.0 + np.abs(np.diag(K)).max())
             try:
-                if ne:
-                    K = np.triu(K) + np.triu(K, 1).T
-                    KKT = np.block([[K, Ae.T], [Ae, -reg * np.eye(ne)]])
-                    fac = ("lu", sla.lu_factor(KKT, check_finite=False))
-                else:
-                    fac = ("chol", sla.cho_factor(K, lower=False, check_finite=False))
+                fac = self._factor(Hf, w, reg)
             except (np.linalg.LinAlgError, ValueError):
                 return NUMERICAL, None
 
@@ -273,6 +311,10 @@ def _newton(fac, G, GT, s, z, r_c, res):
     if fac[0] == "lu":
         sol = sla.lu_solve(fac[1], np.concatenate([rhs, -r_e]), check_finite=False)
         dv, dy = sol[:nv], sol[nv:]
+    elif fac[0] == "wood":
+        _, cb, Y, U, S = fac
+        y0 = sla.cho_solve_banded((cb, False), rhs, check_finite=False)
+        dv, dy = y0 - Y @ sla.cho_solve(S, U.T @ y0, check_finite=False), np.zeros(0)
     else:
         dv, dy = sla.cho_solve(fac[1], rhs, check_finite=False), np.zeros(0)
     ds = -r_p - G @ dv
