@@ -1,10 +1,18 @@
 """Whole-replan time and predicted objective of every planner, against a reference-style cvxpy
 formulation measured in the same run.
 
-Two sizes the project targets:
+Three sizes the project targets:
 
 - ``a``: n=10, m=4, H=25, k~100 (C172 live demo scale, 2 Hz).  Target: LP <= 20 ms per replan.
-- ``b``: n=13, m=4, H=105, k~4000 (F-16 scale, 15 Hz).  Targets: LP <= 67 ms, SDP <= 0.4 s.
+- ``b``: n=13, m=4, H=105, k~4000 (F-16 scale, 15 Hz).  Targets: LP <= 40 ms, SDP <= 0.2 s
+  (on the way to one sample, 67 ms).
+- ``c``: n=20, m=1, H=400, k~3000: the shape of a DMDc-reduced cylinder model (r=20 reduced
+  states as 10 lightly damped oscillating pairs, one actuator, a long horizon).  Target: every
+  planner within 1 s.
+
+The SDP runs with both step solvers in the same run: ``sdp*`` use the interior-point method of
+``design/trinv.py`` (the default), ``sdp*_clarabel`` the Schur SDP in Clarabel (the previous
+path), and ``sdp_ipm_vs_clarabel`` reports the relative difference of their objectives.
 
 Each case is a seeded random stable system with process noise, flown with a slew-limited
 random input to make the initial data; identification runs on :class:`Scaling`'d data as the
@@ -38,6 +46,7 @@ protect_stdout()
 IMPORTS = {}
 _t = time.perf_counter()
 import numpy as np  # noqa: E402
+from scipy.linalg import block_diag  # noqa: E402
 
 IMPORTS["numpy_s"] = time.perf_counter() - _t
 _t = time.perf_counter()
@@ -68,8 +77,10 @@ SIZES = {
     # name: n, m, H, k, dt, f_max [Hz] (slew limit = mean step of a unit sine at f_max), seed
     "a": dict(n=10, m=4, H=25, k=100, dt=0.5, f_max=0.4, seed=1),
     "b": dict(n=13, m=4, H=105, k=4000, dt=1.0 / 15.0, f_max=1.7, seed=2),
+    "c": dict(n=20, m=1, H=400, k=3000, dt=0.05, f_max=2.0, seed=3, oscillators=True),
 }
-TARGETS = {"a": {"lp": 0.020}, "b": {"lp": 0.067, "sdp": 0.4}}
+TARGETS = {"a": {"lp": 0.020}, "b": {"lp": 0.040, "sdp": 0.2, "sdp_init_fw": 0.2},
+           "c": {"lp": 1.0, "fw": 1.0, "auto": 1.0, "sdp": 1.0, "sdp_init_fw": 1.0}}
 
 # label -> (plan_inputs method, PlanSettings overrides)
 METHODS = {
@@ -80,10 +91,16 @@ METHODS = {
     "sdp": ("sdp", {"sdp_init": "best"}),
     "sdp_init_fw": ("sdp", {"sdp_init": "fw"}),
     "sdp_init_sinusoid": ("sdp", {"sdp_init": "sinusoid"}),
+    "sdp_clarabel": ("sdp", {"sdp_init": "best", "sdp_solver": "clarabel"}),
+    "sdp_init_fw_clarabel": ("sdp", {"sdp_init": "fw", "sdp_solver": "clarabel"}),
     "multisine": ("multisine", {}),
     "random": ("random", {}),
     "prbs": ("prbs", {}),
 }
+# The Clarabel path at size c takes seconds a step, the reference-style cvxpy model longer:
+# measured at a and b only, to keep the run within its budget.
+SKIP = {"c": ("sdp_clarabel", "sdp_init_fw_clarabel")}
+REFERENCE_SIZES = ("a", "b")
 BOUNDED_STATES = (0, 1, 2)
 NOISE_STD = 0.02
 SPECTRAL_RADIUS = 0.97
@@ -94,11 +111,19 @@ BOUND_FACTOR = 1.5  # state bounds at 1.5x the largest |x_i| seen in the initial
 class Case:
     """A random stable plant, its initial data and everything plan_inputs needs."""
 
-    def __init__(self, name: str, n, m, H, k, dt, f_max, seed):
+    def __init__(self, name: str, n, m, H, k, dt, f_max, seed, oscillators=False):
         self.name, self.n, self.m, self.H, self.k, self.dt = name, n, m, H, k, dt
         rng = np.random.default_rng(seed)
-        M = rng.standard_normal((n, n))
-        self.A = SPECTRAL_RADIUS * M / np.max(np.abs(np.linalg.eigvals(M)))
+        if oscillators:  # n/2 lightly damped pairs in a random basis, as a DMDc-reduced flow
+            blocks = []
+            for _ in range(n // 2):
+                r, th = rng.uniform(0.97, 0.995), rng.uniform(0.05, 1.0)
+                blocks.append(r * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]))
+            T = rng.standard_normal((n, n))
+            self.A = T @ block_diag(*blocks) @ np.linalg.inv(T)
+        else:
+            M = rng.standard_normal((n, n))
+            self.A = SPECTRAL_RADIUS * M / np.max(np.abs(np.linalg.eigvals(M)))
         self.B = 0.3 * rng.standard_normal((n, m))
         delta = float(baselines.delta_max_from_frequency(1.0, f_max, dt))
         self.delta_max = np.full(m, delta)
@@ -267,6 +292,8 @@ def statistics_ratio(num, den) -> float:
 def bench_methods(case: Case, repeats: int) -> dict:
     res = {}
     for label, (method, over) in METHODS.items():
+        if label in SKIP.get(case.name, ()):
+            continue
         times, plan = timed(lambda: case.plan(method, **over), repeats, slow_s=SLOW_S)
         res[label] = {
             **summary(times),
@@ -284,6 +311,11 @@ def bench_methods(case: Case, repeats: int) -> dict:
     for method, target in TARGETS[case.name].items():
         res[method]["target_s"] = target
         res[method]["meets_target_median"] = res[method]["median_s"] <= target
+    res["sdp_ipm_vs_clarabel"] = {
+        f"{a}": {"objective_rel_diff": (res[a]["objective"] - res[b]["objective"]) / res[b]["objective"],
+                 "speedup_clarabel_over_ipm_median": res[b]["median_s"] / res[a]["median_s"]}
+        for a, b in (("sdp", "sdp_clarabel"), ("sdp_init_fw", "sdp_init_fw_clarabel")) if b in res}
+    log(f"  [{case.name}] ipm vs clarabel: {res['sdp_ipm_vs_clarabel']}")
     return res
 
 
@@ -311,7 +343,7 @@ def profile_sdp(case: Case, top: int = 12) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats (3, reference 1)")
-    ap.add_argument("--sizes", default="a,b", help="comma list of sizes (a, b)")
+    ap.add_argument("--sizes", default="a,b,c", help="comma list of sizes (a, b, c)")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--ref-repeats", type=int, default=None)
     ap.add_argument("--no-reference", action="store_true")
@@ -344,7 +376,7 @@ def main() -> None:
     for name, case in cases.items():
         log(f"case {name}: timing planners ...")
         entry = {"setup": case.describe(), "methods": bench_methods(case, repeats)}
-        if not args.no_reference:
+        if not args.no_reference and name in REFERENCE_SIZES:
             log(f"case {name}: reference-style cvxpy formulation ...")
             if "cvxpy_warmed" not in out:
                 # cvxpy's first solve pays for imports and canonicalisation set-up: keep that

@@ -57,7 +57,8 @@ ACCEPT = 1e-6
 # carries no usable curvature and the step is halved).
 EIG_FLOOR = 1e-14
 # Woodbury when the Hessian's factor has fewer columns than this share of the inputs.
-WOODBURY_SHARE = 0.6
+WOODBURY_SHARE = 0.8
+WOODBURY_RESIDUAL = 1e-9
 FEAS_TOL = 1e-9  # a deadline iterate is returned only if it meets the rows to this (relative)
 
 
@@ -133,9 +134,17 @@ class TraceInverseIPM:
         last = self.G.indices[(self.G.indptr[1:] - 1).clip(min=0)] if self.G.nnz else nnz
         band = nnz <= 2
         self.bw = int(np.max(np.where(band & (nnz > 0), np.abs(last - first), 0), initial=0))
-        self.Gb = self.G[np.flatnonzero(band)]
-        self.GbT = self.Gb.T.tocsr()
         self.band_rows = np.flatnonzero(band)
+        # Each banded row r as two entries (c1, v1), (c2, v2) (v2 = 0 for a single entry), so
+        # G_b^T diag(w) G_b is three bincounts into banded storage, no sparse products.
+        Gb = self.G[self.band_rows].tocsr()
+        start, count = Gb.indptr[:-1], np.diff(Gb.indptr)
+        nz = count > 0
+        self._c1 = np.where(nz, Gb.indices[start.clip(max=max(Gb.nnz - 1, 0))], 0) if Gb.nnz else np.zeros(0, int)
+        self._v1 = np.where(nz, Gb.data[start.clip(max=max(Gb.nnz - 1, 0))], 0.0) if Gb.nnz else np.zeros(0)
+        two = count == 2
+        self._c2 = np.where(two, Gb.indices[(start + 1).clip(max=max(Gb.nnz - 1, 0))], self._c1) if Gb.nnz else self._c1
+        self._v2 = np.where(two, Gb.data[(start + 1).clip(max=max(Gb.nnz - 1, 0))], 0.0) if Gb.nnz else self._v1
         self.dense_rows = np.flatnonzero(~band)
         self.Gd = self.G[self.dense_rows].toarray()
         self._built_for = key
@@ -164,7 +173,19 @@ class TraceInverseIPM:
         return "cut rounds exhausted", None
 
     # -- the method ---------------------------------------------------------------------------
-    def _factor(self, V, w, reg):
+    def _banded(self, wb):
+        """Upper banded storage (bw+1, nv) of ``G_b^T diag(wb) G_b``."""
+        bw, nv = self.bw, self.nv
+        ab = np.zeros((bw + 1, nv))
+        ab[bw] = (np.bincount(self._c1, wb * self._v1**2, nv)
+                  + np.bincount(self._c2, wb * self._v2**2, nv))
+        lo, hi = np.minimum(self._c1, self._c2), np.maximum(self._c1, self._c2)
+        off = hi - lo
+        cross = off > 0
+        np.add.at(ab, (bw - off[cross], hi[cross]), (wb * self._v1 * self._v2)[cross])
+        return ab
+
+    def _factor(self, V, w, reg, dense=False):
         """Factor the Newton matrix ``V V^T + G^T diag(w) G`` (with the equality rows, if any).
 
         With few low-rank columns and no equalities: Woodbury over the banded part
@@ -174,21 +195,22 @@ class TraceInverseIPM:
         nv, ne = self.nv, self.b_eq.size
         wd = w[self.dense_rows]
         k = V.shape[1] + self.dense_rows.size
-        if ne == 0 and k < WOODBURY_SHARE * nv and self.bw < nv // 4:
-            D = (self.GbT @ sp.diags(w[self.band_rows]) @ self.Gb).tocsr()
-            bw = self.bw
-            ab = np.zeros((bw + 1, nv))
-            for off in range(bw + 1):
-                ab[bw - off, off:] = D.diagonal(off)
-            ab[bw] += reg * (1.0 + float(np.abs(ab[bw]).max()))
+        ab = self._banded(w[self.band_rows])
+        bw = self.bw
+        ab[bw] += reg * (1.0 + float(np.abs(ab[bw]).max()))
+        if not dense and ne == 0 and k < WOODBURY_SHARE * nv and bw < nv // 4:
             cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
             U = np.hstack([V, self.Gd.T * np.sqrt(wd)]) if wd.size else V
             Y = sla.cho_solve_banded((cb, False), U, check_finite=False)
             S = U.T @ Y
             S[np.diag_indices(k)] += 1.0
-            return ("wood", cb, Y, U, sla.cho_factor(S, lower=False, check_finite=False))
-        K = dsyrk(1.0, V) + (self.GT @ sp.diags(w) @ self.G).toarray()
-        K[np.diag_indices(nv)] += reg * (1.0 + np.abs(np.diag(K)).max())
+            return ("wood", cb, Y, U, sla.cho_factor(S, lower=False, check_finite=False), ab)
+        K = dsyrk(1.0, V)
+        for off in range(bw + 1):  # the banded part into the upper triangle
+            idx = np.arange(nv - off)
+            K[idx, idx + off] += ab[bw - off, off:]
+        if wd.size:
+            K += (self.Gd.T * wd) @ self.Gd
         if ne:
             K = np.triu(K) + np.triu(K, 1).T
             Ae = self.A_eq
@@ -275,11 +297,22 @@ class TraceInverseIPM:
                 return NUMERICAL, None
 
             res = (r_d, r_p, r_e)
-            dv, dy, ds, dz = _newton(fac, G, GT, s, z, s * z, res)
+            step = _newton(fac, G, GT, s, z, s * z, res)
+            if step is None:
+                try:
+                    fac = self._factor(Hf, w, reg, dense=True)
+                except (np.linalg.LinAlgError, ValueError):
+                    return NUMERICAL, None
+                step = _newton(fac, G, GT, s, z, s * z, res)
+            dv, dy, ds, dz = step
             a_aff = min(_max_step(s, ds), _max_step(z, dz))
             mu_aff = float((s + a_aff * ds) @ (z + a_aff * dz)) / p if p else 0.0
             sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
-            dv, dy, ds, dz = _newton(fac, G, GT, s, z, s * z + ds * dz - sigma * mu, res)
+            step = _newton(fac, G, GT, s, z, s * z + ds * dz - sigma * mu, res)
+            if step is None:
+                fac = self._factor(Hf, w, reg, dense=True)
+                step = _newton(fac, G, GT, s, z, s * z + ds * dz - sigma * mu, res)
+            dv, dy, ds, dz = step
             if not (np.all(np.isfinite(dv)) and np.all(np.isfinite(dz))):
                 return NUMERICAL, None
             alpha = min(1.0, STEP_TO_BOUNDARY * _max_step(s, ds), STEP_TO_BOUNDARY * _max_step(z, dz))
@@ -312,14 +345,30 @@ def _newton(fac, G, GT, s, z, r_c, res):
         sol = sla.lu_solve(fac[1], np.concatenate([rhs, -r_e]), check_finite=False)
         dv, dy = sol[:nv], sol[nv:]
     elif fac[0] == "wood":
-        _, cb, Y, U, S = fac
+        _, cb, Y, U, S, ab = fac
         y0 = sla.cho_solve_banded((cb, False), rhs, check_finite=False)
         dv, dy = y0 - Y @ sla.cho_solve(S, U.T @ y0, check_finite=False), np.zeros(0)
+        # Woodbury loses accuracy when a few rows' weights dwarf the rest (an active state
+        # row near the end): check the residual and let the caller refactor densely.
+        resid = _band_matvec(ab, dv) + U @ (U.T @ dv) - rhs
+        if not np.max(np.abs(resid)) <= WOODBURY_RESIDUAL * (1.0 + np.max(np.abs(rhs))):
+            return None
     else:
         dv, dy = sla.cho_solve(fac[1], rhs, check_finite=False), np.zeros(0)
     ds = -r_p - G @ dv
     dz = (-r_c - z * ds) / s
     return dv, dy, ds, dz
+
+
+def _band_matvec(ab, x):
+    """y = D x for symmetric D in upper banded storage ab (bw+1, n)."""
+    bw = ab.shape[0] - 1
+    y = ab[bw] * x
+    for off in range(1, bw + 1):
+        band = ab[bw - off, off:]
+        y[:-off] += band * x[off:]
+        y[off:] += band * x[:-off]
+    return y
 
 
 def _max_step(x: np.ndarray, dx: np.ndarray) -> float:
