@@ -24,6 +24,10 @@ CI_MARGIN_S = 2.0
 REGRESSIONS = {
     1037: "multisine phase optimisation ran 0.55 s past a 28 ms deadline",
     1285: "multisine phase optimisation ran 0.45 s past a 12 ms deadline",
+    5848: "sdp said optimal on a plan that was not feasible: Clarabel broke a slew row by 1.3e-5 "
+          "(tiny slew limit, pinned input, scales 1e-4..1e3) and the final limiter spread it",
+    918: "non-finite sigma2 (-inf) was floored silently and the plan claimed feasible",
+    4: "auto with a 2 ms deadline spent 0.4 s building HiGHS models it never solved",
 }
 
 

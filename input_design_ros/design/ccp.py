@@ -225,13 +225,17 @@ def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> Pla
                     v = v_new
                     history.append(problem.objective(v))
             break
+        viol = np.inf if v_new is None else problem.constraints.violation(v_new)
+        if v_new is not None and viol > FEAS_TOL:
+            # An inaccurate step (Clarabel on a badly scaled problem broke a slew row by 1e-5,
+            # which the final limiter then spread over the plan): keep the feasible iterate.
+            st, v_new = f"a step broke its rows by {viol:.2g}", None
         if v_new is None:
             if it == 1:
                 return _finish(problem, "sdp", SOLVER_ERROR, v, 0, t0, history,
                                f"SDP step: {st}; returning the feasible starting plan")
             status = OPTIMAL
             break
-        viol = problem.constraints.violation(v_new)
         v_new = np.clip(v_new, problem.constraints.lb, problem.constraints.ub)
         f_new = problem.objective(v_new)
         if f_new > f:  # only solver inaccuracy can do this: keep the better iterate
@@ -270,7 +274,10 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline=None) -> PlanResult:
             elif best_v is None:
                 return _finish(problem, "lp", SOLVER_ERROR, v, 0, t0, history, f"HiGHS: {st}")
             break
-        worst = max(worst, problem.constraints.violation(v_new))
+        viol = problem.constraints.violation(v_new)
+        if viol > FEAS_TOL:  # HiGHS outside its tolerance: keep what is feasible
+            break
+        worst = max(worst, viol)
         v = v_new
         f = problem.objective(v)
         history.append(f)
@@ -329,7 +336,10 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=Non
             if st == DEADLINE:
                 status = DEADLINE
             break
-        worst = max(worst, problem.constraints.violation(s_vertex))
+        viol = problem.constraints.violation(s_vertex)
+        if viol > FEAS_TOL:  # HiGHS outside its tolerance: every iterate so far is feasible
+            break
+        worst = max(worst, viol)
         direction = s_vertex - v
         gap = -float(g @ direction)  # >= f - f* for convex f; a stationarity measure otherwise
         if gap <= tol * abs(f):
