@@ -195,29 +195,31 @@ class DesignProblem:
             x_max = np.full(n, np.inf) if s.x_max is None else np.asarray(s.x_max, float)
             sig = s.beta * self.state_sigma()
             mid, half = 0.5 * (u_min + u_max), 0.5 * (u_max - u_min)
-            for t in range(1, H + 1):
-                g = self.G[t]
-                c = self.Phi[t] @ self.x0
-                reach = np.abs(g) @ half
-                centre = c + g @ mid
-                hi = x_max - sig[t]
-                lo = x_min + sig[t]
-                for i in range(n):
-                    if lo[i] > hi[i]:
-                        raise InfeasibleDesign(
-                            f"state {i} bounds [{x_min[i]:.4g}, {x_max[i]:.4g}] are narrower "
-                            f"than the uncertainty margin beta*sigma = {sig[t, i]:.4g} at step {t}"
-                        )
-                    if np.isfinite(hi[i]) and centre[i] + reach[i] > hi[i]:
-                        rows.append(g[i][None])
-                        rhs.append(np.array([hi[i] - c[i]]))
-                        labels.append(f"x{i}<=max at step {t}")
-                        lazy.append(True)
-                    if np.isfinite(lo[i]) and centre[i] - reach[i] < lo[i]:
-                        rows.append(-g[i][None])
-                        rhs.append(np.array([c[i] - lo[i]]))
-                        labels.append(f"x{i}>=min at step {t}")
-                        lazy.append(True)
+            # All steps at once (a Python loop over H x n rows was most of a large plan's
+            # set-up); rows in the order (step, state, upper before lower).
+            g = self.G[1:]  # (H, n, nv)
+            c = self.Phi[1:] @ self.x0  # (H, n)
+            reach = np.abs(g) @ half
+            centre = c + g @ mid
+            hi = x_max - sig[1:]
+            lo = x_min + sig[1:]
+            narrow = np.argwhere(lo > hi)
+            if narrow.size:
+                t, i = narrow[0]
+                raise InfeasibleDesign(
+                    f"state {i} bounds [{x_min[i]:.4g}, {x_max[i]:.4g}] are narrower "
+                    f"than the uncertainty margin beta*sigma = {sig[t + 1, i]:.4g} at step {t + 1}"
+                )
+            with np.errstate(invalid="ignore"):
+                up = np.isfinite(hi) & (centre + reach > hi)
+                down = np.isfinite(lo) & (centre - reach < lo)
+            t, i, side = np.argwhere(np.stack([up, down], axis=-1)).T
+            sign = np.where(side == 0, 1.0, -1.0)
+            rows.append(g[t, i] * sign[:, None])
+            rhs.append(np.where(side == 0, hi[t, i] - c[t, i], c[t, i] - lo[t, i]))
+            labels += [f"x{a}<=max at step {b + 1}" if sd == 0 else f"x{a}>=min at step {b + 1}"
+                       for a, b, sd in zip(i, t, side)]
+            lazy += [True] * t.size
         if s.trim_return:
             target = np.zeros(n) if s.x_target is None else np.asarray(s.x_target, float)
             tol = np.broadcast_to(np.asarray(
