@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.linalg.blas import dsyrk
+from scipy.linalg.lapack import dtbtrs
 
 from .problem import LinearConstraints
 from .solvers import DEADLINE, one_blas_thread
@@ -199,12 +200,15 @@ class TraceInverseIPM:
         bw = self.bw
         ab[bw] += reg * (1.0 + float(np.abs(ab[bw]).max()))
         if not dense and ne == 0 and k < WOODBURY_SHARE * nv and bw < nv // 4:
-            cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
+            cb = sla.cholesky_banded(ab, lower=False, check_finite=False)  # D = Rb^T Rb
             U = np.hstack([V, self.Gd.T * np.sqrt(wd)]) if wd.size else V
-            Y = sla.cho_solve_banded((cb, False), U, check_finite=False)
-            S = U.T @ Y
+            # S = I + U^T D^-1 U = I + Q^T Q with Q = Rb^-T U: one banded triangular solve.
+            Q, info = dtbtrs(cb, U, uplo="U", trans="T")
+            if info != 0:
+                raise np.linalg.LinAlgError(f"dtbtrs info {info}")
+            S = dsyrk(1.0, Q, trans=1)
             S[np.diag_indices(k)] += 1.0
-            return ("wood", cb, Y, U, sla.cho_factor(S, lower=False, check_finite=False), ab)
+            return ("wood", cb, U, sla.cho_factor(S, lower=False, check_finite=False), ab)
         K = dsyrk(1.0, V)
         for off in range(bw + 1):  # the banded part into the upper triangle
             idx = np.arange(nv - off)
@@ -345,9 +349,11 @@ def _newton(fac, G, GT, s, z, r_c, res):
         sol = sla.lu_solve(fac[1], np.concatenate([rhs, -r_e]), check_finite=False)
         dv, dy = sol[:nv], sol[nv:]
     elif fac[0] == "wood":
-        _, cb, Y, U, S, ab = fac
+        _, cb, U, S, ab = fac
         y0 = sla.cho_solve_banded((cb, False), rhs, check_finite=False)
-        dv, dy = y0 - Y @ sla.cho_solve(S, U.T @ y0, check_finite=False), np.zeros(0)
+        corr = sla.cho_solve_banded((cb, False), U @ sla.cho_solve(S, U.T @ y0, check_finite=False),
+                                    check_finite=False)
+        dv, dy = y0 - corr, np.zeros(0)
         # Woodbury loses accuracy when a few rows' weights dwarf the rest (an active state
         # row near the end): check the residual and let the caller refactor densely.
         resid = _band_matvec(ab, dv) + U @ (U.T @ dv) - rhs
