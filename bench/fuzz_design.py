@@ -344,7 +344,7 @@ def main(argv=None) -> dict:
     t_start = time.perf_counter()
     counts = defaultdict(Counter)
     tags = Counter()
-    failures, overshoot, limiter = [], [], Counter()
+    failures, overshoot, limiter, limiter_seeds = [], [], Counter(), []
     for i in range(args.n):
         seed = args.seed + i
         dr = draw(seed)
@@ -358,6 +358,9 @@ def main(argv=None) -> dict:
             lo, hi = dr.settings.input_box()
             big = plan.limiter_change > LIMITER_TOL * (1.0 + float(np.max(np.abs(hi - lo))))
             limiter["changed_beyond_tol" if big else "unchanged"] += 1
+            if big:
+                limiter_seeds.append(seed)
+                log(f"LIMITER seed {seed} {dr.method} {plan.status} {dr.tags}: {plan.limiter_change:.3g}")
         if bad:
             failures.append({"seed": seed, "method": dr.method, "tags": dr.tags, "failures": bad})
             log(f"FAIL seed {seed} {dr.method} {dr.tags}: {bad[0][:200]}")
@@ -372,7 +375,7 @@ def main(argv=None) -> dict:
         "tags": dict(tags), "failures": failures[:200], "failure_count": len(failures),
         "deadline_calls": len(overshoot),
         "overshoot_s": {q: float(np.quantile(ov, float(q))) for q in ("0.5", "0.9", "0.99", "0.999", "1.0")},
-        "limiter": dict(limiter),
+        "limiter": dict(limiter), "limiter_seeds": limiter_seeds,
     }
     emit(out)
     return out
