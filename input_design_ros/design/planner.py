@@ -244,12 +244,12 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
         # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
         start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
         if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
-            start.method = "sdp"
-            return _finalise(start, problem, scaling, settings, u_prev, t0)
-        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed, **kw)
-        if start.status == DEADLINE:
-            res.status = DEADLINE
-        res.solver_violation = max(res.solver_violation, start.solver_violation)
+            res = start
+            res.method = "sdp"
+        else:
+            res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol,
+                           seed, **kw)
+            res.solver_violation = max(res.solver_violation, start.solver_violation)
     else:
         res = plan_ccp(problem, method, init, iters, tol, seed, **kw)
     if notes:
