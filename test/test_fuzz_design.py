@@ -68,3 +68,14 @@ def test_every_method_and_hostile_case_is_drawn():
                 "state_box", "x0_violates", "trim_return", "terminal_hold", "deadline_tiny", "wide_scales",
                 "nonfinite"):
         assert tag in tags, tag
+
+
+def test_pinned_input_plans_need_no_limiter():
+    """Fuzz seed 3608 (pinned input, rank-deficient data): Clarabel's steps drifted along the
+    pinned input's chain of zero-width slew rows and the final limiter moved the plan by 1.5e-5;
+    solutions are now put back onto the equality rows."""
+    dr = fuzz.draw(3608)
+    plan, elapsed, error = fuzz.run(dr)
+    lo, hi = dr.settings.input_box()
+    assert not fuzz.check(dr, plan, elapsed, error, CI_MARGIN_S)
+    assert plan.limiter_change <= fuzz.LIMITER_TOL * (1.0 + float(max(abs(hi - lo))))

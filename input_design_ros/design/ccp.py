@@ -201,7 +201,10 @@ class SDPStep:
                 self.used.append("ipm")
                 return st, v_new
         self.used.append("clarabel")
-        return self.clarabel.solve(C, L, deadline)
+        st, v_new = self.clarabel.solve(C, L, deadline)
+        if v_new is not None and self.ipm is not None:
+            v_new = self.ipm.onto_equalities(v_new)
+        return st, v_new
 
 
 def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> PlanResult:

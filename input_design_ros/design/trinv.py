@@ -166,12 +166,23 @@ class TraceInverseIPM:
                 status, v_new = self._ipm(C, Lt, v, deadline)
             if v_new is None:
                 return status, None
-            v = v_new
+            v = self.onto_equalities(v_new)
             cut = self.cons.violated(v, np.flatnonzero(~self.active), tol=1e-7)
             if cut.size == 0:
                 return OPTIMAL, v
             self.active[cut] = True
         return "cut rounds exhausted", None
+
+    def onto_equalities(self, v: np.ndarray) -> np.ndarray:
+        """The least-norm correction of v (nv,) onto the equality rows (the problem's, the
+        zero-width pairs and pinned entries).  Each row holds to ~1e-8 after a solve, but a
+        pinned input's chain of H zero-width slew rows lets that drift add up along the horizon:
+        1.5e-5 in data units after Clarabel in fuzz seed 3608, which the final limiter undid."""
+        self._build()
+        if self.b_eq.size == 0:
+            return v
+        r = self.A_eq @ v - self.b_eq
+        return v - np.linalg.lstsq(self.A_eq, r, rcond=None)[0]
 
     # -- the method ---------------------------------------------------------------------------
     def _banded(self, wb):
