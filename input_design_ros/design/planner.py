@@ -16,13 +16,15 @@ import numpy as np
 
 from ..identification import LeastSquaresFit, Scaling
 from . import baselines
-from .ccp import PlanResult, fallback, plan_ccp
-from .problem import DesignProblem, DesignSpec, InfeasibleDesign
+from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
+from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
+from .solvers import one_blas_thread
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
 METHODS = PLANNERS + BASELINES
 SIGMA2_FLOOR = 1e-12
+FEASIBLE_TOL = 1e-6  # largest constraint violation (normalised units) a feasible plan may have
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,9 @@ class PlanSettings:
     x_envelope: > 0 intersects the state bounds with the range of the states the model was fitted
     on, scaled about its centre by this factor (see :mod:`input_design_ros.envelope`; applied by
     the session, which knows that range); 0 = off.
+    deadline_s [s]: return within this long of the call with the best feasible plan so far
+    (status ``deadline``); None: no deadline.  sdp_solver: ``ipm`` (the structure-exploiting
+    interior-point method) or ``clarabel`` (the generic SDP, the reference) for the SDP steps.
     """
 
     horizon_steps: int
@@ -60,6 +65,8 @@ class PlanSettings:
     f_max: float | None = None
     seed: int = 0
     x_envelope: float = 0.0
+    deadline_s: float | None = None
+    sdp_solver: str = "ipm"
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -85,6 +92,9 @@ class Plan:
     history: list[float] = field(default_factory=list)
     message: str = ""
     feasible: bool = True
+    # Largest change (data units) the final limiter made to the solver's plan: ~1e-9 for a
+    # planner, whose solution already meets the limits; the baselines are built within them.
+    limiter_change: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -92,6 +102,7 @@ class Plan:
             "x": self.x.tolist(), "objective": self.objective,
             "solve_time_s": self.solve_time_s, "iterations": self.iterations,
             "history": self.history, "message": self.message, "feasible": self.feasible,
+            "limiter_change": self.limiter_change,
         }
 
 
@@ -116,13 +127,16 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
     )
     # Noise-free data give sigma2 = 0: tr Gamma is then 0 for every plan, but its minimiser
     # (which scales linearly with sigma2) is still the informative plan, so design on a floor.
+    if not np.isfinite(fit.sigma2):
+        raise ValueError(f"sigma2 must be finite, got {fit.sigma2}")
     sigma2 = max(fit.sigma2, SIGMA2_FLOOR)
     return DesignProblem(fit.A, fit.B, sigma2, W_past, scaling.x(x0), scaling.u(u_prev), spec)
 
 
 def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndarray, m: int,
-                    seed: int) -> np.ndarray:
-    """(H, m) baseline sequence in data units within the same amplitude and slew limits."""
+                    seed: int, deadline: float | None = None) -> np.ndarray:
+    """(H, m) baseline sequence in data units within the same amplitude and slew limits.
+    ``deadline`` (perf_counter value) bounds the multisine's phase optimisation."""
     s = problem_settings
     H = s.horizon_steps
     lo, hi = s.input_box()
@@ -134,7 +148,7 @@ def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndar
         f_min = s.f_min if s.f_min is not None else 1.0 / (H * s.dt)
         amp = 0.5 * (hi - lo)
         return baselines.orthogonal_multisine(H, s.dt, m, amp, f_min, f_max, delta, u_prev,
-                                              lo, hi, seed).u
+                                              lo, hi, seed, deadline=deadline).u
     if method == "random":
         return baselines.random_markov(H, m, delta, u_prev, lo, hi, seed)
     if method == "prbs":
@@ -156,6 +170,39 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     t0 = time.perf_counter()
+    with one_blas_thread():
+        try:
+            return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # NaN/inf or sizes in data or settings
+            return _invalid_plan(method, settings, x0, u_prev, fit.m, f"{type(exc).__name__}: {exc}", t0)
+
+
+def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
+    """The safe plan when the data or settings are unusable (NaN/inf, wrong sizes): per input,
+    the last input moved into the box at the slew limit; where the last input is not a finite
+    number of the right size, the box centre; where the box is not finite either, 0.  x holds
+    x0 for every step (no model to predict with), objective is NaN: status ``invalid`` says so."""
+    H = max(int(settings.horizon_steps), 0)
+    lo, hi = (np.broadcast_to(np.asarray(b, float).reshape(-1), (m,)).copy()
+              if np.size(b) in (1, m) else np.full(m, np.nan) for b in settings.input_box())
+    delta = np.asarray(settings.delta_max, float).reshape(-1)
+    delta = np.broadcast_to(delta, (m,)).copy() if delta.size in (1, m) else np.full(m, np.nan)
+    prev = np.asarray(u_prev, float).reshape(-1)
+    prev = prev if prev.size == m else np.full(m, np.nan)
+    centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    start = np.where(np.isfinite(prev), prev, centre)
+    box_ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
+    target = np.where(box_ok, np.clip(start, np.where(box_ok, lo, 0), np.where(box_ok, hi, 0)), start)
+    step = np.where(np.isfinite(delta) & (delta >= 0) & np.isfinite(prev), delta, np.inf)
+    u = ramp_to(start, target, step, H) if H else np.zeros((0, m))
+    x0 = np.asarray(x0, float).reshape(-1)
+    return Plan(method, INVALID, u, np.tile(x0, (H + 1, 1)), float("nan"),
+                time.perf_counter() - t0, 0, [], message, feasible=False)
+
+
+def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Plan:
+    t0 = time.perf_counter()
+    deadline = None if settings.deadline_s is None else t0 + float(settings.deadline_s)
     notes = []
     if warm_start is not None and np.shape(warm_start) != (settings.horizon_steps, fit.m):
         notes.append(f"warm start of shape {np.shape(warm_start)} ignored "
@@ -167,13 +214,18 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
         return _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, str(exc), t0)
     seed = settings.seed
     if method in BASELINES:
-        u = baseline_inputs(method, settings, u_prev, fit.m, seed)
+        if past(deadline):  # not even time to draw the signal: hold the last input
+            res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
+                           "holding the last input", t0)
+            return _finalise(res, problem, scaling, settings, u_prev, t0)
+        u = baseline_inputs(method, settings, u_prev, fit.m, seed, deadline)
         v = scaling.u(u.T).T.reshape(-1)
         violation = problem.constraints.violation(v)
         f = problem.objective(v)
-        out = Plan(method, "optimal", u, scaling.x_data(problem.states(v).T).T, f,
-                   time.perf_counter() - t0, 0, [f])
-        out.feasible = violation <= 1e-6
+        # A multisine whose phase optimisation the deadline cut short says so.
+        out = Plan(method, DEADLINE if past(deadline) else OPTIMAL, u,
+                   scaling.x_data(problem.states(v).T).T, f, time.perf_counter() - t0, 0, [f])
+        out.feasible = violation <= FEASIBLE_TOL
         if not out.feasible:
             out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
         return out
@@ -183,18 +235,27 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     if not (method == "sdp" and settings.sdp_init == "sinusoid"):
         # The objective has many local optima; every planner starts from the best of a few
         # cheap feasible signals (the reference's sinusoid start is always among them).
+        # Drawn even past the deadline (each is bounded by it): a planner out of time returns
+        # the best of them, never a bare hold when a feasible start exists.
         for b in settings.starts:
-            u = baseline_inputs(b, settings, u_prev, fit.m, seed)
+            u = baseline_inputs(b, settings, u_prev, fit.m, seed, deadline)
             init.append(scaling.u(u.T).T.reshape(-1))
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
+    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)
     if method == "auto":
-        res = _auto(problem, init, iters, tol, seed)
+        res = _auto(problem, init, iters, tol, seed, deadline)
     elif method == "sdp" and settings.sdp_init == "fw":
         # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
-        start = plan_ccp(problem, "fw", init, None, tol, seed)
-        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed)
+        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
+        if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
+            res = start
+            res.method = "sdp"
+        else:
+            res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol,
+                           seed, **kw)
+            res.solver_violation = max(res.solver_violation, start.solver_violation)
     else:
-        res = plan_ccp(problem, method, init, iters, tol, seed)
+        res = plan_ccp(problem, method, init, iters, tol, seed, **kw)
     if notes:
         res.message = "; ".join([res.message, *notes] if res.message else notes)
     return _finalise(res, problem, scaling, settings, u_prev, t0)
@@ -204,24 +265,31 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
               u_prev: np.ndarray, t0: float) -> Plan:
     """Data-unit plan with the limits enforced exactly (solvers are accurate to ~1e-7)."""
     lo, hi = settings.input_box()
-    u = baselines.ramp_feasible(scaling.u_data(res.u.T).T, u_prev, lo, hi,
-                                np.asarray(settings.delta_max, float))
+    wanted = scaling.u_data(res.u.T).T
+    u = baselines.ramp_feasible(wanted, u_prev, lo, hi, np.asarray(settings.delta_max, float))
     v = scaling.u(u.T).T.reshape(-1)
     return Plan(
         method=res.method, status=res.status, u=u, x=scaling.x_data(problem.states(v).T).T,
         objective=problem.objective(v), solve_time_s=time.perf_counter() - t0,
         iterations=res.iterations, history=list(res.history), message=res.message,
         # The fallback holds the input inside its limits but may well break state bounds.
-        feasible=problem.constraints.violation(v) <= 1e-6,
+        feasible=problem.constraints.violation(v) <= FEASIBLE_TOL,
+        limiter_change=float(np.max(np.abs(u - wanted), initial=0.0)),
     )
 
 
-def _auto(problem, init, iters, tol, seed) -> PlanResult:
+def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
     """Frank–Wolfe from the best of the LP plan and the starts: never worse than either."""
-    lp = plan_ccp(problem, "lp", init, iters, tol, seed)
+    lp = plan_ccp(problem, "lp", init, iters, tol, seed, deadline=deadline)
+    if lp.status == DEADLINE:  # no time for Frank-Wolfe: the LP's best is the plan
+        lp.method = "auto"
+        return lp
     cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
-    res = plan_ccp(problem, "fw", cands, iters, tol, seed)
+    res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline)
     res.method = "auto"
+    if lp.status == DEADLINE:
+        res.status = DEADLINE
+    res.solver_violation = max(res.solver_violation, lp.solver_violation)
     return res
 
 

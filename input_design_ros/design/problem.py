@@ -116,8 +116,8 @@ class DesignProblem:
         n, m, H, s = self.n, self.m, self.H, self.spec
         if self.A.shape != (n, n):
             raise ValueError(f"A is {self.A.shape}, expected ({n}, {n})")
-        if H < 2:
-            raise ValueError(f"horizon must be at least 2 steps, got {H}")
+        if H < 1:
+            raise ValueError(f"horizon must be at least 1 step, got {H}")
         if not np.isfinite(self.sigma2) or self.sigma2 <= 0:
             raise ValueError(f"sigma2 must be positive and finite, got {self.sigma2}")
         if self.W_past.shape != (self.d, self.d):
@@ -133,6 +133,21 @@ class DesignProblem:
         for name, arr in (("A", self.A), ("B", self.B), ("W_past", self.W_past)):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} contains NaN/inf")
+        for name, arr in (("x_min", s.x_min), ("x_max", s.x_max)):
+            if arr is not None:
+                arr = np.asarray(arr, float).reshape(-1)
+                if arr.size != n or np.any(np.isnan(arr)):
+                    raise ValueError(f"{name} must hold {n} numbers (+-inf for no bound), got {arr}")
+        if not (np.isfinite(s.beta) and s.beta >= 0):
+            raise ValueError(f"beta must be finite and >= 0, got {s.beta}")
+        if s.trim_return:
+            if any(not 0 <= int(i) < n for i in s.trim_return):
+                raise ValueError(f"trim_return indices {s.trim_return} outside 0..{n - 1}")
+            tol = np.asarray(0.0 if s.trim_return_tol is None else s.trim_return_tol, float)
+            target = np.zeros(n) if s.x_target is None else np.asarray(s.x_target, float)
+            if not (np.all(np.isfinite(tol)) and np.all(tol >= 0) and np.all(np.isfinite(target))):
+                raise ValueError(f"trim return needs finite tolerances >= 0 and a finite target, "
+                                 f"got {tol} and {target}")
         if np.any(np.asarray(s.u_min) > np.asarray(s.u_max)):
             raise InfeasibleDesign(f"u_min > u_max: {s.u_min} > {s.u_max}")
         if np.any(np.asarray(s.delta_max) < 0):
@@ -180,29 +195,31 @@ class DesignProblem:
             x_max = np.full(n, np.inf) if s.x_max is None else np.asarray(s.x_max, float)
             sig = s.beta * self.state_sigma()
             mid, half = 0.5 * (u_min + u_max), 0.5 * (u_max - u_min)
-            for t in range(1, H + 1):
-                g = self.G[t]
-                c = self.Phi[t] @ self.x0
-                reach = np.abs(g) @ half
-                centre = c + g @ mid
-                hi = x_max - sig[t]
-                lo = x_min + sig[t]
-                for i in range(n):
-                    if lo[i] > hi[i]:
-                        raise InfeasibleDesign(
-                            f"state {i} bounds [{x_min[i]:.4g}, {x_max[i]:.4g}] are narrower "
-                            f"than the uncertainty margin beta*sigma = {sig[t, i]:.4g} at step {t}"
-                        )
-                    if np.isfinite(hi[i]) and centre[i] + reach[i] > hi[i]:
-                        rows.append(g[i][None])
-                        rhs.append(np.array([hi[i] - c[i]]))
-                        labels.append(f"x{i}<=max at step {t}")
-                        lazy.append(True)
-                    if np.isfinite(lo[i]) and centre[i] - reach[i] < lo[i]:
-                        rows.append(-g[i][None])
-                        rhs.append(np.array([c[i] - lo[i]]))
-                        labels.append(f"x{i}>=min at step {t}")
-                        lazy.append(True)
+            # All steps at once (a Python loop over H x n rows was most of a large plan's
+            # set-up); rows in the order (step, state, upper before lower).
+            g = self.G[1:]  # (H, n, nv)
+            c = self.Phi[1:] @ self.x0  # (H, n)
+            reach = np.abs(g) @ half
+            centre = c + g @ mid
+            hi = x_max - sig[1:]
+            lo = x_min + sig[1:]
+            narrow = np.argwhere(lo > hi)
+            if narrow.size:
+                t, i = narrow[0]
+                raise InfeasibleDesign(
+                    f"state {i} bounds [{x_min[i]:.4g}, {x_max[i]:.4g}] are narrower "
+                    f"than the uncertainty margin beta*sigma = {sig[t + 1, i]:.4g} at step {t + 1}"
+                )
+            with np.errstate(invalid="ignore"):
+                up = np.isfinite(hi) & (centre + reach > hi)
+                down = np.isfinite(lo) & (centre - reach < lo)
+            t, i, side = np.argwhere(np.stack([up, down], axis=-1)).T
+            sign = np.where(side == 0, 1.0, -1.0)
+            rows.append(g[t, i] * sign[:, None])
+            rhs.append(np.where(side == 0, hi[t, i] - c[t, i], c[t, i] - lo[t, i]))
+            labels += [f"x{a}<=max at step {b + 1}" if sd == 0 else f"x{a}>=min at step {b + 1}"
+                       for a, b, sd in zip(i, t, side)]
+            lazy += [True] * t.size
         if s.trim_return:
             target = np.zeros(n) if s.x_target is None else np.asarray(s.x_target, float)
             tol = np.broadcast_to(np.asarray(
@@ -213,14 +230,19 @@ class DesignProblem:
                 rhs += [np.array([target[i] + tl - c[i]]), np.array([c[i] - target[i] + tl])]
                 labels += [f"trim return x{i}"] * 2
                 lazy += [False] * 2
-        A_eq = np.zeros((0, nv))
+        A_eq, b_eq = np.zeros((0, nv)), np.zeros(0)
         if s.terminal_input_hold:
+            # u_{H-1} = u_{H-2}; with one step the input before is the last applied one.
             A_eq = np.zeros((m, nv))
             A_eq[:, (H - 1) * m:] = np.eye(m)
-            A_eq[:, (H - 2) * m:(H - 1) * m] -= np.eye(m)
+            if H >= 2:
+                A_eq[:, (H - 2) * m:(H - 1) * m] -= np.eye(m)
+                b_eq = np.zeros(m)
+            else:
+                b_eq = self.u_prev.copy()
         return LinearConstraints(
             A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), A_eq=A_eq,
-            b_eq=np.zeros(A_eq.shape[0]), lb=u_min, ub=u_max, labels=labels,
+            b_eq=b_eq, lb=u_min, ub=u_max, labels=labels,
             lazy=np.array(lazy, dtype=bool),
         )
 
