@@ -10,6 +10,7 @@ from pathlib import Path
 
 from . import report
 from .experiments import SCENARIOS, Scenario, execute
+from .report_cylinder import CYLINDER_METHODS, cylinder_overrides, write_cylinder_report
 from .sources import is_bag
 
 DEFAULT_METHODS = "sdp,lp,auto,multisine,random,prbs"
@@ -29,6 +30,11 @@ def add_commands(sub) -> None:
     p.add_argument("--smoke", action="store_true", help="3 runs: a one-minute check")
     p.add_argument("--reference", default="multisine", help="epochs mode: baseline whose final RMSE is the target")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://HOST:8786): send the runs to that "
+                                       "cluster instead of local processes (--jobs is then unused)")
+    p.add_argument("--grid", help="cylinder: lattice WIDTHxHEIGHT, e.g. 320x160")
+    p.add_argument("--quick", action="store_true",
+                   help="cylinder: coarse 160x80 grid, short flights and plans (about a minute)")
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("report", help="figures and a summary of a bag, or re-summarise an experiment folder")
@@ -46,9 +52,27 @@ def cmd_experiment(args) -> int:
     if runs < 1:
         raise ValueError("--runs must be at least 1")
     scenario = Scenario.load(args.scenario)
-    out = Path(args.out or f"results/{scenario.name}{'-epochs' if args.epochs else ''}")
+    cylinder = scenario.params.get("plant.kind") == "cylinder"
+    if (args.grid or args.quick) and not cylinder:
+        raise ValueError("--grid and --quick are for the cylinder scenario")
+    out = Path(args.out or f"results/{scenario.name}{'-quick' if args.quick else ''}"
+                           f"{'-epochs' if args.epochs else ''}")
     out.mkdir(parents=True, exist_ok=True)
-    rows, wall = execute(args.scenario, runs, methods, args.seed, max(1, args.jobs), args.epochs)
+    if cylinder:
+        if args.epochs:
+            raise ValueError("the cylinder experiment plans one horizon per method (no --epochs)")
+        if args.methods == DEFAULT_METHODS:
+            methods = CYLINDER_METHODS
+        runs = args.runs if args.runs is not None else 1
+        overrides = cylinder_overrides(args.grid, args.quick)
+        rows, wall = execute(args.scenario, runs, methods, args.seed, max(1, args.jobs), 0,
+                             scheduler=args.scheduler, overrides=overrides)
+        meta = {"scenario": scenario.name, "runs": runs, "methods_run": list(methods), "seed": args.seed,
+                "wall_time_s": wall, "jobs": args.jobs, "scheduler": args.scheduler, "out": str(out),
+                "overrides": overrides}
+        return write_cylinder_report(rows, meta, out, args.json, not args.no_figures)
+    rows, wall = execute(args.scenario, runs, methods, args.seed, max(1, args.jobs), args.epochs,
+                         scheduler=args.scheduler)
     meta = {"aircraft": scenario.name, "runs": runs, "mode": "epochs" if args.epochs else "single",
             "methods_run": list(methods), "reference": args.reference,
             "wall_time_s": wall, "jobs": args.jobs, "seed": args.seed, "out": str(out),

@@ -11,6 +11,14 @@ the cost is one ``n k^2`` product, every quantity above except the basis itself 
 k x k computation, and only the first p and r singular vectors are ever formed.  It is exact
 for the kept modes; the Gram matrix squares the condition number, so singular values below
 ~1e-8 of the largest are not resolved, which the truncation discards anyway.
+
+``solver="randomized"`` replaces the ``n k^2`` Gram product by a randomized range finder
+(Halko, Martinsson & Tropp 2011, Alg. 4.4: a Gaussian sketch of ``l = rank + oversample``
+columns and ``power_iters`` subspace iterations) when the kept ranks are small: ``O(n k l)``
+work and ``O(n l)`` extra memory.  The ranks the energy threshold needs are not known in
+advance, so the sketch starts at ``sketch`` columns and doubles until the captured energy of
+its leading singular values passes the threshold (the total, ``||Z||_F^2``, is exact); past
+``k / 2`` columns the exact path is cheaper and is taken instead.
 """
 
 from __future__ import annotations
@@ -102,14 +110,29 @@ def _top_eig(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.sqrt(np.clip(w, 0.0, None)), V
 
 
+SOLVERS = ("gram", "randomized")
+
+
 def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = None,
-         energy: float | None = None, Xnext: np.ndarray | None = None) -> DMDcModel:
+         energy: float | None = None, Xnext: np.ndarray | None = None, solver: str = "gram",
+         sketch: int = 32, oversample: int = 10, power_iters: int = 1, seed: int = 0) -> DMDcModel:
     """DMDc from snapshots X (n x (k+1)) and U (m x k) (or X, X' both n x k via ``Xnext``).
 
     p: rank for Z; r: rank for X' (r <= p); or ``energy`` in (0, 1] picks both as the smallest
     ranks capturing that fraction of the squared singular values (the paper used 0.9 for the
     cylinder).  Defaults: all numerically nonzero modes (DMDc then equals least squares).
+
+    solver: ``"gram"`` (exact, the method of snapshots) or ``"randomized"`` (see the module
+    docstring; ``sketch`` first sketch width, ``oversample`` columns beyond the kept rank,
+    ``power_iters`` subspace iterations, ``seed`` of the Gaussian sketch).  Without ``p``,
+    ``r`` or ``energy`` every mode is kept and the randomized solver falls back to the exact.
     """
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+    if solver == "randomized" and (p is not None or r is not None or energy is not None):
+        model = _dmdc_randomized(X, U, p, r, energy, Xnext, sketch, oversample, power_iters, seed)
+        if model is not None:
+            return model
     consecutive = Xnext is None
     S = np.asarray(X, dtype=float)
     X, U, Xn = split_snapshots(X, U, Xnext)
@@ -168,3 +191,108 @@ def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = Non
         energy_x=float(np.sum(Sx**2) / np.sum(sx**2)),
         sigma2=sigma2, gamma=gamma, samples=k,
     )
+
+
+
+def _sumsq(M: np.ndarray) -> float:
+    return float(np.einsum("ij,ij->", M, M))  # no n x k temporary
+
+
+def _orth(Y: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the columns of a tall Y: Cholesky QR twice (two products of
+    Y^T Y, ~10x faster than Householder QR at n = 51,200 here; the second pass restores
+    orthogonality to machine precision), Householder QR when Y is too ill-conditioned."""
+    try:
+        for _ in range(2):
+            R = np.linalg.cholesky(Y.T @ Y).T
+            Y = np.linalg.solve(R.T, Y.T).T
+        return Y
+    except np.linalg.LinAlgError:
+        return np.linalg.qr(Y)[0]
+
+
+def _sketch(blocks: list[np.ndarray], width: int, power_iters: int, rng) -> np.ndarray:
+    """Orthonormal Q (n, width) spanning the leading column space of ``hstack(blocks)``
+    (randomized range finder with subspace iteration; the blocks are never copied)."""
+    def times(W):  # [B_1 ... B_j] @ W
+        out, i = 0.0, 0
+        for b in blocks:
+            out = out + b @ W[i:i + b.shape[1]]
+            i += b.shape[1]
+        return out
+
+    k = sum(b.shape[1] for b in blocks)
+    Q = _orth(times(rng.standard_normal((k, width))))
+    for _ in range(power_iters):
+        W, _ = np.linalg.qr(np.vstack([b.T @ Q for b in blocks]))
+        Q = _orth(times(W))
+    return Q
+
+
+def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters, seed):
+    """The randomized path; None when the ranks turn out too large for it to pay.
+
+    One sketch Q of the snapshots' column space serves both SVDs: ``X ~ Q Bx``,
+    ``X' ~ Q Bn`` with Bx, Bn small, so Z = [X; U] ~ diag(Q, I) [Bx; U] and every factor
+    below is a (width x k) computation; only the basis Q (Bn V_h / S_h) is n-sized."""
+    X, U, Xn = split_snapshots(S, U, Xnext)
+    check_finite("X", X)
+    check_finite("X'", Xn)
+    check_finite("U", U)
+    n, k = X.shape
+    m = U.shape[0]
+    consecutive = Xnext is None
+    blocks = [np.asarray(S, float)] if consecutive else [X, Xn]
+    if consecutive:
+        total = _sumsq(blocks[0])
+        tx = total - float(blocks[0][:, -1] @ blocks[0][:, -1])
+        tn = total - float(blocks[0][:, 0] @ blocks[0][:, 0])
+    else:
+        tx, tn = _sumsq(X), _sumsq(Xn)
+    tz = tx + _sumsq(U)
+    rng = np.random.default_rng(seed)
+    width = max(sketch, max(p or 0, r or 0) + oversample)
+    while True:
+        if 2 * width > k:
+            return None  # the exact Gram path is cheaper from here
+        Q = _sketch(blocks, width, power_iters, rng)
+        Bs = np.hstack([Q.T @ b for b in blocks])
+        Bx, Bn = (Bs[:, :-1], Bs[:, 1:]) if consecutive else (Bs[:, :k], Bs[:, k:])
+        _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
+        _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
+        if sz[0] <= 0 or sx[0] <= 0:
+            raise DataError("all snapshots are zero")
+        pz = _rank(sz, p, energy, tz, "p", n + m)
+        rx = _rank(sx, r, energy, tn, "r", n)
+        if energy is not None:
+            pz = max(pz, min(rx + m, _rank(sz, None, None, 0.0, "p", n + m)))
+        # the sketch must hold the kept modes plus a margin, or the last of them are inexact
+        if max(pz, rx) + oversample <= width:
+            break
+        width *= 2
+    p, r = pz, rx
+    if r > p:
+        raise DataError(f"r = {r} exceeds p = {p}: the output space cannot be richer than Z")
+    if k <= r + m:
+        raise DataError(f"too few samples: {k} for r + m = {r + m} reduced regressors")
+    Sz, Vz = sz[:p], Vzt[:p].T
+    Sx, Vx = sx[:r], Vxt[:r].T
+    # The Gram path's formulas with U_h = Q Wh, Wh = Bn V_h S_h^-1 (width x r, orthonormal).
+    Wh = (Bn @ Vx) / Sx
+    Ut1 = (Bx @ Vz) / Sz  # U_t1 in Q coordinates (width x p)
+    Ut2 = (U @ Vz) / Sz  # m x p
+    UhXn = Wh.T @ Bn  # r x k
+    core = UhXn @ (Vz / Sz)
+    A = core @ (Ut1.T @ Wh)
+    B = core @ Ut2.T
+    Xr = Wh.T @ Bx
+    resid = UhXn - A @ Xr - B @ U
+    sigma2 = float(np.sum(resid**2)) / (r * (k - r - m))
+    Zr = np.vstack([Xr, U])
+    try:
+        gamma = sigma2 * np.linalg.inv(Zr @ Zr.T)
+    except np.linalg.LinAlgError as exc:
+        raise DataError(f"reduced data are rank-deficient ({exc}); excite every input") from exc
+    return DMDcModel(A=A, B=B, basis=Q @ Wh, sv_z=Sz, sv_x=Sx,
+                     energy_z=float(np.sum(Sz**2) / tz), energy_x=float(np.sum(Sx**2) / tn),
+                     sigma2=sigma2, gamma=gamma, samples=k)

@@ -27,10 +27,11 @@ from .design.planner import METHODS, PlanSettings
 from .epochs import fly, plant_session_settings, run_epochs, truth_rmse
 from .identification import DataError
 from .parameters import default
+from .plants.cylinder_lbm import FlowDiverged
 from .session import IdentificationSession
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
-SCENARIOS = ("f16", "c172", "example")
+SCENARIOS = ("f16", "c172", "example", "cylinder")
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -160,13 +161,18 @@ def run_epochs_mode(scenario: Scenario, run: int, seed: int, methods: tuple[str,
 
 
 def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, jobs: int,
-            epochs: int = 0, progress: bool = True) -> tuple[list[dict], float]:
-    """Run the experiment in ``jobs`` processes; rows sorted by (run, method order)."""
+            epochs: int = 0, progress: bool = True, scheduler: str | None = None,
+            overrides: dict[str, Any] | None = None) -> tuple[list[dict], float]:
+    """Run the experiment in ``jobs`` local processes, or on the Dask cluster at ``scheduler``
+    (``tcp://host:8786``, or a ``distributed.Client`` / ``LocalCluster`` object); rows sorted by
+    (run, method order), so results do not depend on where or in which order runs finished.
+    ``overrides`` replace scenario parameters (e.g. ``plant.grid``) in every run."""
     for m in methods:
         if m not in METHODS:
             raise ConfigError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
     t0 = time.perf_counter()
-    tasks = [(scenario_name, r, seed + r, methods, epochs, jobs) for r in range(runs)]
+    tasks = [(scenario_name, r, seed + r, methods, epochs, jobs if scheduler is None else 1, dict(overrides or {}))
+             for r in range(runs)]
     rows: list[dict] = []
     bar = None
     if progress:
@@ -174,7 +180,11 @@ def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, 
 
         bar = tqdm(total=runs, desc=f"{scenario_name} {'epochs' if epochs else 'runs'}",
                    unit="run", file=__import__("sys").stderr)
-    if jobs <= 1:
+    if scheduler is not None:
+        from .experiment_dask import run_on_cluster
+
+        rows = run_on_cluster(scheduler, _task, tasks, bar)
+    elif jobs <= 1:
         for t in tasks:
             rows += _task(t)
             if bar:
@@ -200,7 +210,7 @@ def execute(scenario_name: str, runs: int, methods: tuple[str, ...], seed: int, 
 def _task(task) -> list[dict]:
     import warnings
 
-    name, run, seed, methods, epochs, jobs = task
+    name, run, seed, methods, epochs, jobs, overrides = task
     if jobs > 1:
         # `jobs` processes share the cores: BLAS pools of their own (numpy's and scipy's each
         # bundle one) would oversubscribe them, and the matrices here are small.
@@ -208,14 +218,20 @@ def _task(task) -> list[dict]:
 
         threadpool_limits(1)
     scenario = Scenario.load(name)
+    scenario.params.update(overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
+            if scenario.params.get("plant.kind") == "cylinder":
+                from .experiment_cylinder import run_cylinder
+
+                # the first run carries the fields Fig. 3 draws
+                return run_cylinder(scenario, run, seed, methods, figures=run == 0)
             if epochs:
                 return run_epochs_mode(scenario, run, seed, methods, epochs)
             return run_single(scenario, run, seed, methods)
-        except DataError as exc:
-            # One degenerate run (e.g. an input that never moved) must not sink a 100-run
-            # experiment: it is kept as a failed row per method and counted in the summary.
+        except (DataError, FlowDiverged) as exc:
+            # One degenerate run (e.g. an input that never moved, a flow that blew up) must not
+            # sink a 100-run experiment: it is kept as a failed row per method and counted.
             return [{"run": run, "seed": seed, "method": m, "status": f"error: {exc}",
                      "epoch": 0} for m in methods]

@@ -41,7 +41,7 @@ __all__ = [
     "plant_info",
 ]
 
-KINDS = ("jsbsim", "example", "linear")
+KINDS = ("jsbsim", "example", "linear", "cylinder")
 
 _EXAMPLE_KEYS = ("noise_std",)
 _LINEAR_KEYS = ("A", "B", "npz", "noise_std", "dt", "u_min", "u_max", "state_names", "control_names", "x0")
@@ -66,6 +66,10 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
       flight needs finite limits), ``state_names`` (n,), ``control_names`` (m,), ``x0`` (n,)
       the state every reset starts from (default zeros).
 
+    - ``"cylinder"``: flow past a rotating cylinder (:class:`~input_design_ros.plants.cylinder.CylinderPlant`,
+      lbmpy); keys ``grid`` (``"320x160"``), ``reynolds``, ``length`` (``radius``/``diameter``),
+      ``u_lattice``, ``spinup``, ``max_rate``, ``u_max``, ``cache_dir``, ``threads``.
+
     ``seed`` seeds the plant's noise (and turbulence); it overrides a ``seed`` key.  Raises
     :class:`PlantConfigError` (a ``ValueError``) naming the field and the fix.
     """
@@ -86,6 +90,10 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
         return plant
     if kind == "linear":
         return _linear_plant(cfg, seed)
+    if kind == "cylinder":
+        from .cylinder import CylinderPlant
+
+        return CylinderPlant(cfg, seed=seed)
     raise PlantConfigError(f"plant.kind: {kind!r} is not a plant kind; use one of {', '.join(map(repr, KINDS))}")
 
 
