@@ -22,7 +22,8 @@ from typing import Any
 RETRIES = 2
 
 
-def run_on_cluster(scheduler: Any, task: Callable[[Any], list[dict]], tasks: Sequence[Any], bar=None) -> list[dict]:
+def run_on_cluster(scheduler: Any, task: Callable[[Any], list[dict]], tasks: Sequence[Any], bar=None,
+                   connect_timeout_s: float = 10.0) -> list[dict]:
     """``task(t)`` for every t on the cluster; the rows of all runs, in completion order.
 
     scheduler: an address (``tcp://host:8786``), a ``distributed.Client`` or a cluster object
@@ -34,7 +35,7 @@ def run_on_cluster(scheduler: Any, task: Callable[[Any], list[dict]], tasks: Seq
         raise RuntimeError(f"--scheduler needs dask.distributed ({exc}); install requirements.lock") from None
     own = not isinstance(scheduler, Client)
     try:
-        client = Client(scheduler) if own else scheduler
+        client = Client(scheduler, timeout=connect_timeout_s) if own else scheduler
     except OSError as exc:
         raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answers there ({exc}); start one with "
                          f"`dask scheduler` and workers with `dask worker ADDRESS`") from None
