@@ -116,8 +116,8 @@ PARAMETERS: tuple[Param, ...] = (
     _p("max_hold_s", DOUBLE, 0.0, "hold a safe input at most this long for a late plan, then release to "
        "the vehicle's controller (0: one epoch) [s]", (PLANNER,), minimum=0.0),
     # -- the simulator bridge
-    _p("plant.kind", STRING, "jsbsim", "plant the bridge owns: jsbsim, linear, example", (BRIDGE, EXPERIMENT),
-       choices=("jsbsim", "linear", "example")),
+    _p("plant.kind", STRING, "jsbsim", "plant the bridge owns: jsbsim, linear, example, cylinder",
+       (BRIDGE, EXPERIMENT), choices=("jsbsim", "linear", "example", "cylinder")),
     _p("plant.aircraft", STRING, None, "JSBSim aircraft: c172p (the default) or f16", (BRIDGE, EXPERIMENT),
        choices=("c172p", "f16")),
     _p("mode", STRING, "real_time", "real_time: paced by a steady clock; lockstep: /clock, one sample per "
