@@ -92,6 +92,9 @@ def cmd_report(args) -> int:
         meta = json.loads((out / "summary.json").read_text())
     except OSError as exc:
         raise ValueError(f"{out} is not an experiment folder ({exc.strerror}: {exc.filename})") from exc
+    if "overrides" in meta:  # a cylinder folder (its rows hold no Fig. 3 fields any more)
+        keep = ("scenario", "runs", "methods_run", "seed", "wall_time_s", "jobs", "scheduler", "out", "overrides")
+        return write_cylinder_report(rows, {k: meta.get(k) for k in keep}, out, args.json, True)
     keep = ("aircraft", "runs", "mode", "methods_run", "reference", "wall_time_s", "jobs", "seed",
             "out", "states", "controls", "dt")
     return _write_report(rows, {k: meta[k] for k in keep if k in meta}, out, args.json, True)

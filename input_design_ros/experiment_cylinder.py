@@ -9,7 +9,8 @@ planners as every other plant, on ``x_tilde = U_hat^T x``); each plan is flown i
 solver from the same flow state (restored from a snapshot).  Scores per method:
 
 - ``objective``: tr Cov of the reduced model refit on initial + flown data (initial basis and
-  scaling), the quantity every planner minimises;
+  scaling, sigma2 re-estimated from all of it), the quantity every planner minimises;
+  ``objective_common_sigma`` the same with the initial sigma2 (the information alone);
 - ``prediction_error``: a DMDc model refit on all the method's data predicts the vorticity
   ``PREDICT_UNITS`` convective units ahead under a common test input; relative Frobenius error
   against the solver over that window (``prediction_error_end`` at its last sample), and the
@@ -85,7 +86,9 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
         flow_s += time.perf_counter() - t_fly
         Xall_r = np.hstack([Xr, model.project(Xp)])
         U_all = np.hstack([U0, Up])
-        refit_r = IdentificationSession.from_data(Xall_r, U_all, reduced, scaling=session.scaling).estimate()
+        scored = IdentificationSession.from_data(Xall_r, U_all, reduced, scaling=session.scaling)
+        refit_r = scored.estimate()
+        ZZ = scored.snapshot().stats.ZZ
         X_all = np.hstack([X0, Xp])
         refit = dmdc(X_all, U_all, energy=ENERGY)
         Ut = test_input(float(Up[0, -1]), steps_ahead, dt, float(plant.u_min[0]), float(plant.u_max[0]))
@@ -99,7 +102,9 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
         row = {"run": run, "seed": seed, "method": method, "status": plan.status, "feasible": plan.feasible,
                "solve_time_s": plan.solve_time_s, "iterations": plan.iterations,
                "predicted": est.fit.n * plan.objective, "initial_objective": est.trace_cov,
-               "objective": refit_r.trace_cov, "rmse": refit_r.rmse,
+               "objective": refit_r.trace_cov, "rmse": refit_r.rmse, "sigma2": refit_r.sigma2,
+               "initial_sigma2": est.sigma2,
+               "objective_common_sigma": est.fit.n * est.sigma2 * float(np.trace(np.linalg.inv(ZZ))),
                "prediction_error": _relative_error(pred, Xt),
                "prediction_error_end": _relative_error(pred[:, -1], Xt[:, -1]),
                "prediction_error_initial_model": _relative_error(pred0, Xt),

@@ -20,8 +20,8 @@ QUICK = {  # a coarse grid that finishes in about a minute (CI)
     "initial_flight.seconds": 30.0,
     "horizon_steps": 100,
 }
-SCORES = ("objective", "prediction_error", "prediction_error_end", "prediction_error_initial_model",
-          "prediction_error_persistence", "solve_time_s")
+SCORES = ("objective", "objective_common_sigma", "prediction_error", "prediction_error_end",
+          "prediction_error_initial_model", "prediction_error_persistence", "solve_time_s")
 
 
 def cylinder_overrides(grid: str | None, quick: bool) -> dict:
@@ -47,8 +47,8 @@ def summarise(rows: list[dict], methods) -> dict:
 
 
 def table(summary: dict) -> str:
-    head = ("| method | tr Cov (reduced) | 10-unit prediction error | at 10 units | initial model | "
-            "hold last field | solve time (s) | runs ok |\n|---|---|---|---|---|---|---|---|")
+    head = ("| method | tr Cov (reduced) | tr Cov, initial σ² | 10-unit prediction error | at 10 units | "
+            "initial model | hold last field | solve time (s) | runs ok |\n|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for m, s in summary["methods"].items():
         cells = [_median(s, k) for k in SCORES[:-1]] + [_median(s, "solve_time_s", "{:.2f}")]

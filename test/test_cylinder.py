@@ -153,3 +153,7 @@ def test_quick_experiment_plans_in_reduced_coordinates_and_flies_the_plans(plant
     assert by["sdp"]["predicted"] <= by["random"]["predicted"] * (1 + 1e-6)
     for png in ("cylinder_inputs.png", "cylinder_prediction.png"):
         assert (out / png).stat().st_size > 10_000
+    # `report DIR` re-summarises the folder to the same numbers
+    assert main(["report", str(out), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert again["methods"] == summary["methods"]

@@ -159,7 +159,9 @@ class CylinderPlant:
             raise ValueError(f"command must be 1 finite angle [rad], got {u}")
         target = float(np.clip(u[0], self.u_min[0], self.u_max[0]))
         dmax = self.max_rate * self.dt
-        theta = self.theta + float(np.clip(target - self.theta, -dmax, dmax))
+        step = target - self.theta
+        # the command itself when within the rate limit (theta + (u - theta) may differ from u by an ulp)
+        theta = target if abs(step) <= dmax else self.theta + math.copysign(dmax, step)
         self.last_clamped = theta != u[0]
         self._advance((theta - self.theta) / self.dt)
         self.theta = theta
