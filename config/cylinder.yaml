@@ -19,6 +19,6 @@
     u_min: [-25.132741228718345]
     u_max: [25.132741228718345]
     delta_max: [0.3141592653589793]  # rad per sample: the initial forcing's fastest turn (pi U)
-    f_max_hz: 0.5            # multisine band top [1/unit]
+    f_max_hz: 0.15           # multisine band top [1/unit]: past the wake's shedding, ~0.13 per unit
     method: sdp
     seed: 0
