@@ -115,7 +115,7 @@ SOLVERS = ("gram", "randomized")
 
 def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = None,
          energy: float | None = None, Xnext: np.ndarray | None = None, solver: str = "gram",
-         sketch: int = 32, oversample: int = 10, power_iters: int = 2, seed: int = 0) -> DMDcModel:
+         sketch: int = 32, oversample: int = 10, power_iters: int = 1, seed: int = 0) -> DMDcModel:
     """DMDc from snapshots X (n x (k+1)) and U (m x k) (or X, X' both n x k via ``Xnext``).
 
     p: rank for Z; r: rank for X' (r <= p); or ``energy`` in (0, 1] picks both as the smallest
