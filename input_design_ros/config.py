@@ -34,7 +34,7 @@ from .parameters import (
     params_for,
     unknown_keys,
 )
-from .session import SessionSettings
+from .session import SessionSettings, resolve_model
 
 # What a planner or identifier must know of the vehicle; the bridge publishes exactly these keys
 # (plants.factory.plant_info) and a params file may give any of them instead.
@@ -306,6 +306,8 @@ def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None =
             tuple(names), tuple(controls), _get(p, "dt"), x_trim=_vector(p, "x_trim", len(names)),
             u_trim=_vector(p, "u_trim", len(controls)), offset=_get(p, "scaling.offset"),
             min_samples=_get(p, "min_samples"), forgetting=_get(p, "forgetting"),
-            max_kept=_get(p, "max_kept_samples"))
+            max_kept=_get(p, "max_kept_samples"), model=resolve_model(_get(p, "model"), len(names)),
+            dmdc_energy=_get(p, "dmdc.energy"), dmdc_max_rank=_get(p, "dmdc.max_rank"),
+            dmdc_grow_tol=_get(p, "dmdc.grow_tol"))
     except ValueError as exc:
         raise ConfigError(str(exc)) from None

@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from .identification import DataError, LeastSquaresFit, SufficientStats
 
@@ -46,6 +47,10 @@ GROW_SLACK = 8
 # Eigenvalues of sum x~' x~'^T below this fraction of the largest are numerically zero (squared
 # singular values: 1e-14 is dmdc.SV_RTOL^2).
 EIG_RTOL = 1e-14
+# The per-sample products are memory-bound matrix-vector products: BLAS threads do not speed
+# them up, and on a shared machine (four nodes on two cores) they thrash - 9 ms instead of
+# 2.4 ms for n = 51,200, r = 20 - so an update runs on one BLAS thread.
+_BLAS = ThreadpoolController()
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,10 @@ class StreamingDMDc:
 
     def _accumulate(self, x: np.ndarray, u: np.ndarray, xn: np.ndarray) -> None:
         """One checked sample in normalised units: x (n,), u (m,), x' (n,).  O(n r)."""
+        with _BLAS.limit(limits=1, user_api="blas"):
+            self._update(x, u, xn)
+
+    def _update(self, x: np.ndarray, u: np.ndarray, xn: np.ndarray) -> None:
         if self.forgetting < 1.0:
             self.xn_energy *= self.forgetting
             self.discarded_energy *= self.forgetting

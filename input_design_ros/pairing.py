@@ -56,8 +56,14 @@ def select(names: Sequence[str], values: Sequence[float], wanted: Sequence[str])
     """The values of ``wanted`` (in that order) from a named message (``names`` (k,), ``values`` (k,)).
 
     Extra names are ignored, so a vehicle may publish more than is identified.  Raises
-    :class:`SignalMismatch` for missing names, repeated names or unequal lengths.
+    :class:`SignalMismatch` for missing names, repeated names or unequal lengths.  ``names``
+    None: an unnamed vector already in ``wanted``'s order (a field), taken when its size matches.
     """
+    if names is None:
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size != len(wanted):
+            raise SignalMismatch(f"{values.size} values for {len(wanted)} signals")
+        return values
     if len(names) != len(values):
         raise SignalMismatch(f"{len(names)} names but {len(values)} values")
     index = {}

@@ -91,6 +91,18 @@ PARAMETERS: tuple[Param, ...] = (
     _p("save_dir", STRING, ".", "folder for identifier/save NPZ files", (IDENTIFIER,), read_only=False),
     _p("max_kept_samples", INTEGER, 1_000_000, "paired samples kept for identifier/save (oldest dropped)",
        (IDENTIFIER,), minimum=0),
+    _p("model", STRING, "auto", "least_squares: the full [A B] (small states); dmdc: streaming DMDc in a "
+       "POD basis updated per sample (fields); auto: dmdc above 1000 states", (IDENTIFIER, PLANNER),
+       choices=("auto", "least_squares", "dmdc")),
+    _p("dmdc.energy", DOUBLE, 0.999, "dmdc: share of the states' energy the reduced model keeps",
+       (IDENTIFIER, PLANNER), minimum=1e-6, maximum=1.0),
+    _p("dmdc.max_rank", INTEGER, 30, "dmdc: most reduced modes", (IDENTIFIER, PLANNER), minimum=1, maximum=1000),
+    _p("dmdc.grow_tol", DOUBLE, 1e-3, "dmdc: a state grows the basis when its residual outside it exceeds "
+       "this share of its norm", (IDENTIFIER, PLANNER), minimum=1e-12, maximum=1.0),
+    _p("state_message", STRING, "auto", "the state arrives as joint_state (aircraft/state, named) or, for "
+       "a field, image (aircraft/field, 32FC1) or multiarray (aircraft/field_array, Float32MultiArray, "
+       "stamped on arrival); auto: image when the vehicle reports a field_shape", (IDENTIFIER, PLANNER),
+       choices=("auto", "joint_state", "image", "multiarray")),
     # -- the design problem
     _p("method", STRING, "auto", "planner or baseline", _PLAN,
        choices=("sdp", "lp", "fw", "dopt", "auto", "multisine", "random", "prbs"), read_only=False),

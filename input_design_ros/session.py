@@ -15,6 +15,17 @@ Offsets (``offset``): ``trim`` subtracts ``x_trim``/``u_trim`` (an aircraft abou
 ``mean`` the mean of the first samples, ``none`` nothing; ``auto`` is ``trim`` when ``x_trim``
 is known, else ``none``.
 
+Models (``model``).  ``least_squares`` (default) fits the full ``[A B]`` from O(d^2) statistics:
+right for small states (an aircraft's n ~ 10).  ``dmdc`` keeps a
+:class:`~input_design_ros.dmdc_online.StreamingDMDc` instead - a POD basis updated per sample and
+the statistics in its reduced coordinates, O(n r) per sample and in memory - for fields
+(n ~ 5e4).  Everything else is the same object and the same calls: ``estimate`` gives the
+reduced model (``A`` (k, k), ``B`` (k, m), ``Gamma~``, ``sigma2``, ``tr Gamma~``) with its
+``reduction`` (basis, reduced statistics), ``plan`` plans in the reduced coordinates and
+``predict`` lifts back to full states.  A field is scaled by one number (its largest range), not
+per value: per-pixel ranges would blow up the pixels that hardly move.  A ``dmdc`` session keeps
+no raw samples (``data()`` is empty): k x n snapshots are what it exists to avoid.
+
 Threads.  ``add`` and ``add_block`` may be called from one thread while another plans: a
 planner takes a :meth:`snapshot` (a consistent copy of the statistics and the fit, O(d^2))
 and solves from it; samples added meanwhile go into the next snapshot.  Every public method
@@ -23,6 +34,7 @@ holds the session's lock only for O(d^2) work.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import deque
 from collections.abc import Sequence
@@ -31,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .design.planner import Plan, PlanSettings, plan_inputs
+from .dmdc_online import Reduction, StreamingDMDc
 from .identification import (
     DataError,
     LeastSquaresFit,
@@ -42,13 +55,27 @@ from .identification import (
 )
 
 OFFSETS = ("auto", "trim", "mean", "none")
+LEAST_SQUARES, DMDC, AUTO = "least_squares", "dmdc", "auto"
+MODELS = (LEAST_SQUARES, DMDC)
+# model: auto picks DMDc above this many states: least squares' O(d^2) per sample and d x d
+# statistics are cheap for an aircraft and hopeless for a field.
+AUTO_DMDC_STATES = 1000
+
+
+def resolve_model(model: str, n: int) -> str:
+    """``auto`` -> :data:`DMDC` for more than :data:`AUTO_DMDC_STATES` states, else :data:`LEAST_SQUARES`."""
+    if model == AUTO:
+        return DMDC if n > AUTO_DMDC_STATES else LEAST_SQUARES
+    return model
 
 
 @dataclass(frozen=True)
 class SessionSettings:
     """The signals and how to identify them.  x_trim (n,) / u_trim (m,) data units or None;
     dt [s]; min_samples: samples before the first fit (the scaling is frozen from them);
-    forgetting in (0, 1]; max_kept: samples kept for :meth:`IdentificationSession.data`."""
+    forgetting in (0, 1]; max_kept: samples kept for :meth:`IdentificationSession.data`;
+    model: :data:`LEAST_SQUARES` or :data:`DMDC` with its ``dmdc_*`` settings (see
+    :class:`~input_design_ros.dmdc_online.StreamingDMDc`)."""
 
     state_names: tuple[str, ...]
     control_names: tuple[str, ...]
@@ -59,11 +86,17 @@ class SessionSettings:
     min_samples: int = 50
     forgetting: float = 1.0
     max_kept: int = 1_000_000
+    model: str = LEAST_SQUARES
+    dmdc_energy: float = 0.999
+    dmdc_max_rank: int = 30
+    dmdc_grow_tol: float = 1e-3
 
     def __post_init__(self) -> None:
         n, m = len(self.state_names), len(self.control_names)
         if n == 0 or m == 0:
             raise ValueError("a session needs at least one state and one input name")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if self.offset not in OFFSETS:
             raise ValueError(f"offset must be one of {', '.join(OFFSETS)}, got {self.offset!r}")
         if self.offset == "trim" and self.x_trim is None:
@@ -95,7 +128,10 @@ class SessionSettings:
             uo = np.zeros(self.m) if self.u_trim is None else np.asarray(self.u_trim, float)
         else:
             xo, uo = np.zeros(self.n), np.zeros(self.m)
-        return Scaling.from_data(states, U, x_offset=xo, u_offset=uo)
+        sc = Scaling.from_data(states, U, x_offset=xo, u_offset=uo)
+        if self.model == DMDC:  # one scale for the whole field (see the module docstring)
+            sc = dataclasses.replace(sc, x_scale=np.full(self.n, float(np.max(sc.x_scale))))
+        return sc
 
 
 @dataclass(frozen=True)
@@ -106,6 +142,9 @@ class Estimate:
     A (n, n), B (n, m): data units, acting on deviations from ``scaling``'s offsets;
     rank of the normalised ``Z Z^T``; samples (effective count with forgetting);
     last_stamp_ns: stamp of the newest sample's state (None when unstamped).
+    reduction: for a ``dmdc`` session, the reduced model; ``A`` (k, k) then acts on the reduced
+    coordinates ``x~ = reduction.basis.project(scaling.x(x))`` and ``B`` (k, m) on inputs in data
+    units (deviations from the offset).
     """
 
     fit: LeastSquaresFit
@@ -116,6 +155,7 @@ class Estimate:
     samples: float
     last_stamp_ns: int | None
     version: int
+    reduction: Reduction | None = None
 
     @property
     def sigma2(self) -> float:
@@ -184,6 +224,7 @@ class IdentificationSession:
             self._scaling = self._fixed_scaling
             self._stats: SufficientStats | None = None
             self._buffer: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+            self._keeps = bool(s.max_kept) and s.model == LEAST_SQUARES
             self._kept: deque[tuple[int | None, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=s.max_kept or None)
             self._version = 0
             self._estimate: Estimate | None = None
@@ -192,8 +233,11 @@ class IdentificationSession:
             if self._scaling is not None:
                 self._stats = self._new_stats()
 
-    def _new_stats(self) -> SufficientStats:
+    def _new_stats(self) -> SufficientStats | StreamingDMDc:
         s = self.settings
+        if s.model == DMDC:
+            return StreamingDMDc(s.n, s.m, s.dmdc_energy, s.dmdc_max_rank, s.dmdc_grow_tol, s.forgetting,
+                                 s.control_names)
         return SufficientStats(s.n, s.m, s.forgetting, s.state_names, s.control_names)
 
     # -- data --------------------------------------------------------------------------------
@@ -210,7 +254,7 @@ class IdentificationSession:
         check_finite("sample u", u, s.control_names)
         check_finite("sample x'", xn, s.state_names)
         with self._lock:
-            if self.settings.max_kept:
+            if self._keeps:
                 self._kept.append((stamp_ns, x, u, xn))
             self._last_stamp = stamp_ns if stamp_ns is not None else self._last_stamp
             self._version += 1
@@ -241,7 +285,7 @@ class IdentificationSession:
             if start == X.shape[1]:
                 return
             X, U, Xn = X[:, start:], U[:, start:], Xn[:, start:]
-            if s.max_kept:
+            if self._keeps:
                 self._kept.extend(zip(stamps[start:], X.T, U.T, Xn.T))
             if stamps[-1] is not None:
                 self._last_stamp = stamps[-1]
@@ -281,10 +325,17 @@ class IdentificationSession:
                 raise DataError(f"collecting: {len(self._buffer)} of {self.settings.min_samples} samples "
                                 f"before the first fit")
             stats = self._stats
-            fit = stats.fit()
-            A, B = self._scaling.model_to_data(fit.A, fit.B)
-            self._estimate = Estimate(fit, A, B, self._scaling, numerical_rank(stats.ZZ), stats.count,
-                                      self._last_stamp, self._version)
+            sc = self._scaling
+            if isinstance(stats, StreamingDMDc):
+                red = stats.reduction()
+                fit, reduced = red.fit, red.stats
+                A, B = fit.A, fit.B / sc.u_scale[None, :]
+            else:
+                red, reduced = None, stats
+                fit = stats.fit()
+                A, B = sc.model_to_data(fit.A, fit.B)
+            self._estimate = Estimate(fit, A, B, sc, numerical_rank(reduced.ZZ), stats.count,
+                                      self._last_stamp, self._version, red)
             return self._estimate
 
     def try_estimate(self) -> tuple[Estimate | None, str]:
@@ -307,11 +358,27 @@ class IdentificationSession:
     def plan(self, method: str, settings: PlanSettings, x0: np.ndarray, u_prev: np.ndarray,
              warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
         """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
-        data units (see :func:`~input_design_ros.design.planner.plan_inputs`)."""
+        data units (see :func:`~input_design_ros.design.planner.plan_inputs`).
+
+        A ``dmdc`` session plans in the reduced coordinates: the plan's ``x`` is then (H+1, k)
+        reduced states, and state bounds and trim returns (per field value) do not apply."""
         snap = snapshot if snapshot is not None else self.snapshot()
         est = snap.estimate
-        return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
-                           warm_start=warm_start)
+        red = est.reduction
+        if red is None:
+            return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
+                               warm_start=warm_start)
+        sc, k = est.scaling, red.basis.k
+        reduced = Scaling(np.zeros(k), np.ones(k), sc.u_offset, sc.u_scale)
+        unbounded = dataclasses.replace(settings, x_min=None, x_max=None, x_trim=None, trim_return=(),
+                                        trim_return_tol=0.0)
+        z0 = red.basis.project(sc.x(np.asarray(x0, float)))
+        return plan_inputs(method, est.fit, red.stats.ZZ, reduced, z0, u_prev, unbounded, warm_start=warm_start)
+
+    def plan_state_names(self, plan: Plan) -> tuple[str, ...]:
+        """Names of a plan's predicted states: the signals, or ``mode0..`` for reduced coordinates."""
+        k = np.shape(plan.x)[1]
+        return self.settings.state_names if k == self.settings.n else tuple(f"mode{i}" for i in range(k))
 
     def predict(self, x0: np.ndarray, u_seq: np.ndarray, estimate: Estimate | None = None) -> np.ndarray:
         """States (H+1, n) from x0 (n,) under inputs u_seq (H, m) by the current model, data units."""
@@ -319,11 +386,15 @@ class IdentificationSession:
         sc = est.scaling
         A, B = est.fit.A, est.fit.B
         x = sc.x(np.asarray(x0, float))
+        red = est.reduction
+        if red is not None:
+            x = red.basis.project(x)
         out = [x]
         for u in np.asarray(u_seq, float).reshape(-1, self.settings.m):
             x = A @ x + B @ sc.u(u)
             out.append(x)
-        return sc.x_data(np.array(out).T).T
+        states = np.array(out).T
+        return sc.x_data(states if red is None else red.basis.lift(states)).T
 
     def data(self) -> dict[str, np.ndarray]:
         """The kept samples in data units: X, U, Xnext (n|m, k) and stamps_ns (k,) (-1 unstamped)."""

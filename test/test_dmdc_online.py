@@ -128,3 +128,54 @@ def test_bad_data_say_why():
         s.reduction()
     with pytest.raises(ValueError, match="energy"):
         StreamingDMDc(10, 1, energy=0.0)
+
+
+# -- the same session object serves it ---------------------------------------------------------
+def field_session(n, m=1, **kw):
+    from input_design_ros.session import DMDC, IdentificationSession, SessionSettings
+
+    names = tuple(f"p{i}" for i in range(n))
+    settings = SessionSettings(names, tuple(f"u{j}" for j in range(m)), 0.1, model=DMDC, min_samples=20,
+                               dmdc_energy=1.0, **kw)
+    return IdentificationSession(settings)
+
+
+def test_session_with_dmdc_is_batch_dmdc_in_its_scaling_and_plans_within_limits():
+    from input_design_ros.design.planner import PlanSettings
+
+    _, X, U, _ = latent_field(n=1500, k=200, seed=4)
+    session = field_session(1500)
+    for t in range(200):
+        session.add(X[:, t], U[:, t], X[:, t + 1], stamp_ns=t * 100_000_000)
+    est = session.estimate()
+    sc = est.scaling
+    assert np.unique(sc.x_scale).size == 1  # one scale for the field
+    batch = dmdc(sc.x(X), sc.u(U))
+    assert est.reduction.basis.k == batch.r == 6
+    assert est.trace_gamma == pytest.approx(batch.trace_gamma, rel=1e-7)
+    assert est.sigma2 == pytest.approx(batch.sigma2, rel=1e-7)
+    assert session.data()["X"].shape == (1500, 0)  # no k x n snapshots kept
+    # One step of the session's prediction is the batch model's, lifted to the field.
+    pred = session.predict(X[:, 150], U[:, 150:151].T)
+    lifted = sc.x_data(batch.lift(batch.A @ batch.project(sc.x(X[:, 150])) + batch.B @ sc.u(U[:, 150])))
+    np.testing.assert_allclose(pred[1], lifted, atol=1e-8 * np.abs(X).max())
+    settings = PlanSettings(horizon_steps=20, u_min=np.array([-1.0]), u_max=np.array([1.0]),
+                            delta_max=np.array([0.5]), dt=0.1)
+    plan = session.plan("auto", settings, X[:, -1], U[:, -1])
+    assert plan.x.shape == (21, 6) and session.plan_state_names(plan)[0] == "mode0"
+    assert np.all(np.abs(plan.u) <= 1.0 + 1e-12)
+    assert np.all(np.abs(np.diff(np.vstack([U[:, -1:].T, plan.u]), axis=0)) <= 0.5 + 1e-12)
+    assert plan.objective < est.trace_gamma  # the plan informs
+
+
+def test_session_rejects_a_bad_field_sample():
+    from input_design_ros.identification import DataError as Err
+
+    session = field_session(100)
+    x = np.ones(100)
+    x[7] = np.nan
+    with pytest.raises(Err, match="p7"):
+        session.add(x, np.zeros(1), np.ones(100))
+    with pytest.raises(Err, match="sizes"):
+        session.add(np.ones(99), np.zeros(1), np.ones(100))
+    assert session.samples == 0

@@ -1,4 +1,4 @@
-"""identifier: the online least-squares model of the vehicle and its uncertainty.
+"""identifier: the online model of the vehicle (least squares, or streaming DMDc for a field) and its uncertainty.
 
 Pairs ``aircraft/state`` with ``aircraft/applied_controls`` by the one pairing rule
 (:mod:`input_design_ros.pairing`), adds every sample to an
@@ -11,6 +11,10 @@ Pairs ``aircraft/state`` with ``aircraft/applied_controls`` by the one pairing r
   name - trace_gamma, trace_cov, rmse, sigma2 (normalised units), samples, rank - so every
   plotting tool plots the shrinking uncertainty;
 - ``/diagnostics``: the same figures plus every counter of accepted and rejected messages.
+
+With ``model: dmdc`` (a field plant, ``auto`` above 1000 states) the model is the reduced one,
+``[A~ B~]`` (k, k + m) in the POD coordinates of the normalised field, and the figures add
+``modes`` (k), ``basis_columns`` and ``energy`` (the share of the field's energy kept).
 
 Services ``~/reset`` (forget every sample) and ``~/save`` (the kept samples as NPZ with X, U,
 Xnext, stamps_ns and names; ``input-design identify FILE.npz`` reads it).
@@ -74,8 +78,12 @@ class Identifier(Node):
 
     @staticmethod
     def _figures(est) -> dict:
-        return {"trace_gamma": est.trace_gamma, "trace_cov": est.trace_cov, "rmse": est.rmse,
-                "sigma2": est.sigma2, "samples": est.samples, "rank": est.rank}
+        out = {"trace_gamma": est.trace_gamma, "trace_cov": est.trace_cov, "rmse": est.rmse,
+               "sigma2": est.sigma2, "samples": est.samples, "rank": est.rank}
+        if est.reduction is not None:  # dmdc: the reduced model's size and what it captures
+            out.update(modes=est.reduction.basis.k, basis_columns=est.reduction.basis.r,
+                       energy=est.reduction.energy)
+        return out
 
     def _tick(self) -> None:
         """Once a second: stale-vehicle detection (then the last model goes out unthrottled) and
@@ -123,6 +131,10 @@ class Identifier(Node):
             response.success, response.message = False, "nothing to save: the signals are not known yet"
             return response
         data = session.data()
+        if data["X"].shape[1] == 0 and session.samples:
+            response.success = False
+            response.message = "a dmdc session keeps no raw samples (k x n fields); the recorder's bag has them"
+            return response
         folder = Path(self.get_parameter("save_dir").value or ".")
         path = folder / f"identifier_{time.strftime('%Y%m%d-%H%M%S')}_{data['X'].shape[1]}.npz"
         try:

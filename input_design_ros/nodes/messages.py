@@ -6,6 +6,7 @@ integer nanoseconds on the node's clock (sim time when ``use_sim_time``).
 
 from __future__ import annotations
 
+import array
 import math
 from collections.abc import Mapping, Sequence
 
@@ -17,8 +18,8 @@ from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 # Topic names, relative so a namespace or a remap moves them.
@@ -26,6 +27,8 @@ STATE = "aircraft/state"
 APPLIED = "aircraft/applied_controls"
 COMMANDS = "aircraft/controls"
 ODOM = "aircraft/odom"
+FIELD = "aircraft/field"  # a field plant's state as an image (viewers show it live)
+FIELD_ARRAY = "aircraft/field_array"  # the same as Float32MultiArray, for sources without images
 PLANT_INFO = "aircraft/plant_info"
 MODEL = "input_design/model"
 UNCERTAINTY = "input_design/uncertainty"
@@ -90,6 +93,57 @@ def figures(stamp_ns: int, values: Mapping[str, float]) -> JointState:
     """Numbers every plotting tool can plot by name (Foxglove, PlotJuggler, rqt_plot read
     JointState positions by joint name): NaN for unknown."""
     return joint_state(stamp_ns, list(values), [float("nan") if v is None else float(v) for v in values.values()])
+
+
+# -- fields ------------------------------------------------------------------------------------
+FIELD_ENCODING = "32FC1"
+
+
+def field_image(stamp_ns: int, field: np.ndarray, frame_id: str = "field") -> Image:
+    """A field (rows, cols) as a one-channel 32-bit float image (``32FC1``, little-endian,
+    row-major: height = rows, width = cols), stamped on the sample grid."""
+    f = np.ascontiguousarray(field, dtype="<f4")
+    if f.ndim != 2:
+        raise ValueError(f"a field image needs a (rows, cols) array, got shape {f.shape}")
+    msg = Image(height=f.shape[0], width=f.shape[1], encoding=FIELD_ENCODING, is_bigendian=0, step=4 * f.shape[1])
+    msg.header.stamp = to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.data = f.tobytes()  # bytes set the uint8[] field in one copy (a list would be 200k objects)
+    return msg
+
+
+def image_field(msg: Image) -> tuple[int, np.ndarray]:
+    """(stamp_ns, field (rows, cols) float64) of a 32FC1 image; ValueError naming what is wrong
+    (encoding, size, row padding is skipped)."""
+    if msg.encoding != FIELD_ENCODING:
+        raise ValueError(f"field image encoding is {msg.encoding!r}, expected {FIELD_ENCODING}")
+    rows, cols, step = int(msg.height), int(msg.width), int(msg.step)
+    if step < 4 * cols or len(msg.data) != rows * step:
+        raise ValueError(f"field image {rows} x {cols} with step {step} has {len(msg.data)} bytes")
+    raw = np.frombuffer(msg.data, dtype=">f4" if msg.is_bigendian else "<f4", count=rows * step // 4)
+    return from_time(msg.header.stamp), raw.reshape(rows, step // 4)[:, :cols].astype(float)
+
+
+def field_array(field: np.ndarray) -> Float32MultiArray:
+    """A field (rows, cols) as Float32MultiArray, dims labelled ``rows`` and ``cols``."""
+    f = np.ascontiguousarray(field, dtype=np.float32)
+    rows, cols = f.shape
+    msg = Float32MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="rows", size=rows, stride=rows * cols),
+                      MultiArrayDimension(label="cols", size=cols, stride=cols)]
+    msg.data = array.array("f", f.tobytes())
+    return msg
+
+
+def array_field(msg: Float32MultiArray) -> np.ndarray:
+    """The field (rows, cols) float64 of a Float32MultiArray (two dims, any labels; one dim: (1, n))."""
+    data = np.frombuffer(msg.data, dtype=np.float32)[msg.layout.data_offset:]
+    sizes = [int(d.size) for d in msg.layout.dim] or [data.size]
+    if len(sizes) == 1:
+        sizes = [1, sizes[0]]
+    if len(sizes) != 2 or sizes[0] * sizes[1] != data.size:
+        raise ValueError(f"field array dims {sizes} do not match its {data.size} values")
+    return data.reshape(sizes).astype(float)
 
 
 # -- the model -----------------------------------------------------------------------------------

@@ -120,7 +120,8 @@ class Planner(Node):
         s = self.stream.session.settings
         plan = record.plan
         self.pub_plan.publish(M.trajectory(record.start_stamp_ns, s.control_names, plan.u, s.dt))
-        self.pub_pred.publish(M.trajectory(record.start_stamp_ns, s.state_names, plan.x, s.dt))
+        self.pub_pred.publish(M.trajectory(record.start_stamp_ns, self.stream.session.plan_state_names(plan), plan.x,
+                                           s.dt))
         first = record.start_stamp_ns if self._first_stamp is None else self._first_stamp
         flight_s = (record.start_stamp_ns - first) / 1e9
         figures = {"epoch": record.epoch, "flight_time_s": flight_s, "solve_time_s": record.solve_time_s,

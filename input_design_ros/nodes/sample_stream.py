@@ -2,6 +2,12 @@
 applied inputs, learn the signals (from the params file or the vehicle's ``plant_info``), and
 turn messages into settled samples with the one pairing rule.
 
+The state comes as named JointState (``state_message: joint_state``) or, for a field plant, as
+a 32FC1 image on ``aircraft/field`` (``image``) or a Float32MultiArray on
+``aircraft/field_array`` (``multiarray``; it has no header, so it is stamped with this node's
+clock on arrival); ``auto`` takes the image when the vehicle's plant_info reports a
+``field_shape``, JointState otherwise.  Field values go to the session unnamed, in row-major order.
+
 Messages that cannot be used are rejected and counted by reason (names that do not cover the
 configured signals, NaN, sizes, stamps out of order / duplicated / off the grid / from the
 future); none of them stops the node.  ``silent_for()`` tells how long (wall clock) since the
@@ -15,15 +21,17 @@ from collections import deque
 from collections.abc import Callable
 
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float32MultiArray, String
 
 from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
+from ..fields import field_shape, with_field_names
 from ..pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
 from ..session import IdentificationSession
 from . import messages as M
 
 EARLY_MESSAGES = 10_000
+EARLY_FIELDS = 50  # a field is ~200 kB: only this many wait for the plant_info
 
 
 class SampleStream:
@@ -44,12 +52,20 @@ class SampleStream:
         # Messages that arrive before the signals are known (the latched plant_info can come
         # after the first state) wait here and are paired once it does.
         self._early: deque = deque(maxlen=EARLY_MESSAGES)
+        self._early_fields: deque = deque(maxlen=EARLY_FIELDS)
+        self.field_rejected = 0  # field messages of the wrong shape or encoding
+        self.state_message = params.get("state_message") or "auto"
         self.last_error = ""
         self._last_state_wall: float | None = None
         # Inputs first: when both are waiting, rclpy's executor takes them in creation order,
         # so a state usually finds the input of the sample it closes already there.
         node.create_subscription(JointState, M.APPLIED, self._on_input, M.STREAM_QOS)
-        node.create_subscription(JointState, M.STATE, self._on_state, M.STREAM_QOS)
+        if self.state_message in ("auto", "joint_state"):
+            node.create_subscription(JointState, M.STATE, self._on_state, M.STREAM_QOS)
+        if self.state_message in ("auto", "image"):
+            node.create_subscription(Image, M.FIELD, self._on_image, M.STREAM_QOS)
+        if self.state_message == "multiarray":
+            node.create_subscription(Float32MultiArray, M.FIELD_ARRAY, self._on_array, M.STREAM_QOS)
         node.create_subscription(String, M.PLANT_INFO, self._on_info, M.LATCHED_QOS)
         self._try_start()
 
@@ -65,7 +81,11 @@ class SampleStream:
 
     @property
     def merged_params(self) -> dict:
-        return with_plant_info(self.params, self.info)
+        return with_field_names(with_plant_info(self.params, self.info), self.info)
+
+    @property
+    def field_shape(self) -> tuple[int, int] | None:
+        return field_shape(self.info)
 
     def _try_start(self) -> None:
         merged = self.merged_params
@@ -81,33 +101,65 @@ class SampleStream:
         self.pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
                                    max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
         self.feed = SampleFeed(self.session, self.pairer)
+        shape = self.field_shape
+        what = f"a {shape[0]} x {shape[1]} field" if shape else ", ".join(s.state_names)
         self.node.get_logger().info(
-            f"identifying {s.n} states ({', '.join(s.state_names)}) from {s.m} inputs "
+            f"identifying {s.n} states ({what}) by {s.model} from {s.m} inputs "
             f"({', '.join(s.control_names)}) at dt {s.dt:g} s; first fit after {s.min_samples} samples")
         if self.on_ready is not None:
             self.on_ready()
-        early, self._early = list(self._early), deque(maxlen=EARLY_MESSAGES)
-        for kind, msg in early:
-            self._on_message(msg, kind)
+        early = sorted(list(self._early) + list(self._early_fields), key=lambda e: e[0])
+        self._early, self._early_fields = deque(maxlen=EARLY_MESSAGES), deque(maxlen=EARLY_FIELDS)
+        for _, kind, stamp, names, values in early:
+            self._offer(kind, stamp, names, values)
 
     # -- messages ----------------------------------------------------------------------------
     def _now(self) -> int:
         return self.node.get_clock().now().nanoseconds
 
     def _on_state(self, msg: JointState) -> None:
+        if self.state_message == "auto" and self.field_shape is not None:
+            return  # a field plant: its state is the image
         self._last_state_wall = time.monotonic()
-        self._on_message(msg, "state")
+        self._offer("state", *M.named_values(msg))
 
     def _on_input(self, msg: JointState) -> None:
-        self._on_message(msg, "input")
+        self._offer("input", *M.named_values(msg))
 
-    def _on_message(self, msg: JointState, kind: str) -> None:
+    def _on_image(self, msg: Image) -> None:
+        if self.state_message == "auto" and self.info is not None and self.field_shape is None:
+            return  # not a field plant: its state is the JointState
+        try:
+            stamp, field = M.image_field(msg)
+        except ValueError as exc:
+            return self._reject_field(str(exc))
+        self._on_field(stamp, field)
+
+    def _on_array(self, msg: Float32MultiArray) -> None:
+        try:
+            field = M.array_field(msg)
+        except ValueError as exc:
+            return self._reject_field(str(exc))
+        self._on_field(self._now(), field)
+
+    def _on_field(self, stamp: int, field) -> None:
+        self._last_state_wall = time.monotonic()
+        shape = self.field_shape
+        if shape is not None and field.shape != shape:
+            return self._reject_field(f"field of shape {field.shape}, the vehicle's is {shape}")
+        self._offer("state", stamp, None, field.reshape(-1))
+
+    def _reject_field(self, why: str) -> None:
+        self.field_rejected += 1
+        self.node.get_logger().warning(f"field rejected: {why}", throttle_duration_sec=5.0)
+
+    def _offer(self, kind: str, stamp: int, names, values) -> None:
         if self.feed is None:
-            if len(self._early) == self._early.maxlen:
+            early = self._early if names is not None else self._early_fields
+            if len(early) == early.maxlen:
                 self.waiting_for_info += 1
-            self._early.append((kind, msg))
+            early.append((stamp, kind, stamp, names, values))
             return
-        stamp, names, values = M.named_values(msg)
         offer = self.feed.state if kind == "state" else self.feed.input
         result = offer(stamp, names, values, self.node.get_clock().now().nanoseconds)
         if isinstance(result, str):
@@ -126,6 +178,7 @@ class SampleStream:
         out = dict(self.feed.counts) if self.feed is not None else {}
         out["rejected"] = self.feed.rejected() if self.feed is not None else 0
         out["dropped_before_plant_info"] = self.waiting_for_info
+        out["fields_rejected"] = self.field_rejected
         return out
 
     def reset(self) -> None:

@@ -3,7 +3,9 @@
 Owns a plant (JSBSim ``c172p`` by default; ``f16``, a linear or the example plant by
 parameter) and flies it at its design rate:
 
-- publishes the measured state (``aircraft/state``, JointState, stamped on the sample grid),
+- publishes the measured state (``aircraft/state``, JointState, stamped on the sample grid; a
+  field plant's - one with ``field_shape`` (rows, cols) - as a 32FC1 image on ``aircraft/field``
+  instead, height rows, width cols, row-major, which Foxglove and rviz show live),
   the input actually applied over each sample (``aircraft/applied_controls``, stamped with the
   sample it started at: what identification pairs with), ``aircraft/odom`` for viewers and the
   plant's description once (``aircraft/plant_info``, latched YAML: names, dt, trim, limits);
@@ -30,8 +32,9 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
+from threadpoolctl import threadpool_limits
 
 from .. import command_gate as cg
 from ..config import command_limits, with_plant_info
@@ -76,7 +79,15 @@ class SimBridge(Node):
         self._wall0: float | None = None
         self._wall_end: float | None = None
 
-        self.pub_state = self.create_publisher(JointState, M.STATE, M.STREAM_QOS)
+        self.field_shape = getattr(self.plant, "field_shape", None)
+        if self.field_shape is not None:
+            # A field's step and stabiliser are memory-bound products over n values: BLAS threads
+            # only thrash against the other nodes on a shared machine (see dmdc_online).
+            threadpool_limits(limits=1, user_api="blas")
+        if self.field_shape is None:
+            self.pub_state = self.create_publisher(JointState, M.STATE, M.STREAM_QOS)
+        else:
+            self.pub_state = self.create_publisher(Image, M.FIELD, M.STREAM_QOS)
         self.pub_applied = self.create_publisher(JointState, M.APPLIED, M.STREAM_QOS)
         has_pose = p["publish_odom"] and hasattr(self.plant, "pose")
         self.pub_odom = self.create_publisher(M.Odometry, M.ODOM, M.VIEW_QOS) if has_pose else None
@@ -91,8 +102,9 @@ class SimBridge(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         info = dict(self.info, delta_max=None if delta is None else delta.tolist(), mode=p["mode"])
         self.pub_info.publish(M.yaml_string(info))
+        shape = "" if self.field_shape is None else f" ({self.field_shape[0]} x {self.field_shape[1]} field)"
         self.get_logger().info(
-            f"{self.info.get('aircraft') or self.info.get('kind')}: {len(self.plant.state_names)} states, "
+            f"{self.info.get('aircraft') or self.info.get('kind')}: {len(self.plant.state_names)} states{shape}, "
             f"{len(self.plant.control_names)} inputs at {1 / self.dt:g} Hz, {p['mode']}, initial flight "
             f"{p['initial_flight.seconds']:g} s")
         self._thread = threading.Thread(target=self._fly, name="sim_bridge_loop", daemon=True)
@@ -159,7 +171,10 @@ class SimBridge(Node):
     def _publish_sample(self, x: np.ndarray) -> None:
         stamp = self._start_ns + self.k * self.dt_ns
         self.pub_clock.publish(M.clock(stamp))
-        self.pub_state.publish(M.joint_state(stamp, self.plant.state_names, x))
+        if self.field_shape is None:
+            self.pub_state.publish(M.joint_state(stamp, self.plant.state_names, x))
+        else:
+            self.pub_state.publish(M.field_image(stamp, np.reshape(x, self.field_shape)))
         if self.pub_odom is not None:
             self.pub_odom.publish(M.odometry(stamp, self.plant.pose()))
 

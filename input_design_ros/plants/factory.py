@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .base import Plant, PlantConfigError
-from .linear import LinearPlant
+from .linear import FieldLinearPlant, LinearPlant
 from .stabilizer import InitialFlight, LQRStabilizer, fly_initial_data
 
 __all__ = [
@@ -44,7 +45,8 @@ __all__ = [
 KINDS = ("jsbsim", "example", "linear")
 
 _EXAMPLE_KEYS = ("noise_std",)
-_LINEAR_KEYS = ("A", "B", "npz", "noise_std", "dt", "u_min", "u_max", "state_names", "control_names", "x0")
+_LINEAR_KEYS = ("A", "B", "npz", "noise_std", "dt", "u_min", "u_max", "state_names", "control_names", "x0",
+                "field_shape")
 
 
 def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
@@ -64,7 +66,10 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
       ``A`` and ``B``; optional ``noise_std`` (>= 0, state units; default 0), ``dt`` (s; default
       1), ``u_min`` / ``u_max`` (scalar or (m,), absolute; default unbounded, but an initial
       flight needs finite limits), ``state_names`` (n,), ``control_names`` (m,), ``x0`` (n,)
-      the state every reset starts from (default zeros).
+      the state every reset starts from (default zeros).  With ``field_shape`` ``[rows, cols]``
+      it is a :class:`~input_design_ros.plants.linear.FieldLinearPlant`: ``A``, ``B`` are the
+      latent (q, q), (q, m) dynamics and the measured state is their lift into a rows x cols
+      field (n = rows * cols), a field plant with exact truth.
 
     ``seed`` seeds the plant's noise (and turbulence); it overrides a ``seed`` key.  Raises
     :class:`PlantConfigError` (a ``ValueError``) naming the field and the fix.
@@ -119,10 +124,16 @@ def plant_info(plant) -> dict[str, Any]:
     aircraft = getattr(plant, "aircraft", None)
     if aircraft is not None:
         info["aircraft"] = str(aircraft)
-    info["state_names"] = [str(s) for s in plant.state_names]
+    field_shape = getattr(plant, "field_shape", None)
+    if field_shape is not None:
+        # A field plant's n values are not listed (a 1 MB YAML message): its states are the field,
+        # row-major, named by fields.field_names; no trim (identify about the mean or zero).
+        info["field_shape"] = [int(v) for v in field_shape]
+    else:
+        info["state_names"] = [str(s) for s in plant.state_names]
     info["control_names"] = [str(c) for c in plant.control_names]
     info["dt"] = float(plant.dt)
-    for key in ("x_trim", "u_trim", "u_min", "u_max"):
+    for key in ("u_trim", "u_min", "u_max") if field_shape is not None else ("x_trim", "u_trim", "u_min", "u_max"):
         info[key] = [float(v) for v in np.asarray(getattr(plant, key), dtype=float).ravel()]
     return info
 
@@ -267,10 +278,30 @@ def _names(field: str, value: Any, size: int, what: str) -> tuple[str, ...] | No
     return names
 
 
+def _field_shape(value: Any) -> tuple[int, int]:
+    try:
+        rows, cols = (int(v) for v in value)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"plant.field_shape must be [rows, cols] (two integers), got {value!r}") from None
+    if rows < 1 or cols < 1 or [rows, cols] != [float(v) for v in value]:
+        raise PlantConfigError(f"plant.field_shape must be two positive integers [rows, cols], got {value!r}")
+    return rows, cols
+
+
 def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
     _check_keys("linear", cfg, _LINEAR_KEYS)
     A, B = _model(cfg)
     n, m = B.shape
+    field_shape = None
+    if cfg.get("field_shape") is not None:
+        field_shape = _field_shape(cfg["field_shape"])
+        if field_shape[0] * field_shape[1] < n:
+            raise PlantConfigError(f"plant.field_shape {list(field_shape)} has fewer values than the {n} latent "
+                                   f"states of plant.A")
+        for key in ("x0", "state_names"):
+            if cfg.get(key) is not None:
+                raise PlantConfigError(f"plant.{key} does not apply to a field plant (plant.field_shape): "
+                                       f"it starts at rest and its states are the field's values")
     dt = cfg.get("dt", 1.0)
     try:
         dt = float(dt)
@@ -290,7 +321,7 @@ def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
             raise PlantConfigError(f"plant.x0 must be {n} numbers (one per state), got {x0!r}") from None
         if x0.shape != (n,) or not np.all(np.isfinite(x0)):
             raise PlantConfigError(f"plant.x0 must be {n} finite numbers (one per state), got {x0.tolist()}")
-    return LinearPlant(
+    return (LinearPlant if field_shape is None else partial(FieldLinearPlant, field_shape=field_shape))(
         A, B,
         noise_std=_noise_std(cfg.get("noise_std", 0.0)),
         dt=dt,

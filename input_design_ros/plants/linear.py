@@ -64,3 +64,65 @@ class LinearPlant:
         self.last_u = uc
         self.last_x = self.x.copy()
         return self.x.copy()
+
+
+def field_modes(shape: tuple[int, int], q: int) -> np.ndarray:
+    """q orthonormal smooth fields (rows * cols, q), row-major: the 2-D DCT-II basis images of
+    lowest total frequency (exactly orthonormal, so the latent state is ``modes.T @ field``)."""
+    rows, cols = (int(v) for v in shape)
+    if q > rows * cols:
+        raise ValueError(f"{q} modes do not fit a {rows} x {cols} field")
+    pairs = sorted(((a, b) for a in range(rows) for b in range(cols) if a + b < q + 1),
+                   key=lambda ab: (ab[0] + ab[1], ab[0]))[:q]
+
+    def dct(k: int, size: int) -> np.ndarray:
+        v = np.cos(np.pi * k * (np.arange(size) + 0.5) / size)
+        return v / np.linalg.norm(v)
+
+    return np.stack([np.outer(dct(a, rows), dct(b, cols)).ravel() for a, b in pairs], axis=1)
+
+
+class FieldLinearPlant(LinearPlant):
+    """A known linear plant whose measured state is a field: latent ``z' = A z + B u + v``
+    (A (q, q), B (q, m), v ~ N(0, noise_std^2 I)) seen as ``x = modes @ z``, a ``field_shape``
+    (rows, cols) image flattened row-major (n = rows * cols, :func:`field_modes`).  The field's
+    dynamics are exactly rank q - ``x' = (modes A modes^T) x + (modes B) u`` - so the graph and
+    its tests have exact truth for DMDc at any n without an n x n matrix."""
+
+    def __init__(self, A, B, field_shape, **kwargs):
+        names = kwargs.pop("state_names", None)
+        x0 = kwargs.pop("x0", None)
+        super().__init__(A, B, **kwargs)
+        self.field_shape = (int(field_shape[0]), int(field_shape[1]))
+        n = self.field_shape[0] * self.field_shape[1]
+        self.modes = field_modes(self.field_shape, self.A.shape[0])
+        self.state_names = tuple(names) if names is not None else tuple(f"f{i}" for i in range(n))
+        self._z0 = np.zeros(self.A.shape[0]) if x0 is None else self.modes.T @ np.asarray(x0, float)
+        self.x_trim = np.zeros(n)
+        self.reset(self._seed)
+
+    def truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """The latent (A (q, q), B (q, m)); the field's are ``modes A modes^T`` and ``modes B``."""
+        return self.A.copy(), self.B.copy()
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if not hasattr(self, "modes"):  # LinearPlant.__init__ resets before the modes exist
+            return super().reset(seed)
+        super().reset(seed)
+        self.z = self._z0.copy()
+        self.x = self.modes @ self.z
+        self.last_x = self.x.copy()
+        return self.x.copy()
+
+    def step(self, u) -> np.ndarray:
+        u = np.asarray(u, float).reshape(-1)
+        if u.size != self.B.shape[1] or not np.all(np.isfinite(u)):
+            raise ValueError(f"command must be {self.B.shape[1]} finite values, got {u}")
+        uc = np.clip(u, self.u_min, self.u_max)
+        self.last_clamped = bool(np.any(uc != u))
+        noise = self.noise_std * self._rng.standard_normal(self.z.size) if self.noise_std else 0.0
+        self.z = self.A @ self.z + self.B @ uc + noise
+        self.last_u = uc
+        self.x = self.modes @ self.z
+        self.last_x = self.x.copy()
+        return self.x.copy()
