@@ -19,19 +19,22 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from .graph import AIRCRAFT_CONFIGS, config_path, demo_graph
+from .graph import DEMO_PLANTS, config_path, demo_graph
 
 # A couple of minutes of flight: the initial flight, then epochs of designed inputs.
-DEFAULT_DURATION_S = {"c172": 120.0, "f16": 300.0, "linear": 30.0}
+DEFAULT_DURATION_S = {name: plant.duration_s for name, plant in DEMO_PLANTS.items()}
 STOP_TIMEOUT_S = 15.0
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("demo", help="the main job: the ROS graph flies the trimmed Cessna 172 with designed "
                                     "inputs, in real time, recorded to MCAP")
-    p.add_argument("--aircraft", choices=tuple(AIRCRAFT_CONFIGS), default="c172")
+    p.add_argument("--plant", "--aircraft", dest="aircraft", choices=tuple(DEMO_PLANTS), default="c172",
+                   help="what the bridge flies (--aircraft is the older name): aircraft, the linear example, "
+                        "or linear_field (a 160 x 320 field identified by streaming DMDc)")
     p.add_argument("--method", help="planner or baseline (default: the config's, auto)")
-    p.add_argument("--duration", type=float, help="simulated seconds (default c172 120, f16 300, linear 30)")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: "
+                   + ", ".join(f"{k} {v.duration_s:g}" for k, v in DEMO_PLANTS.items()) + ")")
     p.add_argument("--fast", action="store_true", help="lockstep on /clock: as fast as the graph, deterministic")
     p.add_argument("--out", help="output folder (default runs/<date-time>)")
     p.add_argument("--seed", type=int, default=0)
@@ -195,7 +198,7 @@ def _summary(monitor, procs, out: Path, wall: float, args) -> dict:
     unc = monitor.uncertainty
     sim_s = monitor.figure("sim_bridge", "sim_time_s", math.nan)
     return {
-        "aircraft": args.aircraft, "fast": args.fast, "seed": args.seed,
+        "aircraft": args.aircraft, "plant": args.aircraft, "fast": args.fast, "seed": args.seed,
         "method": monitor.figure("planner", "method", args.method),
         "epochs": len(monitor.epochs),
         "final_trace_gamma": unc.get("trace_gamma", math.nan),

@@ -12,7 +12,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
-AIRCRAFT_CONFIGS = {"c172": "c172.yaml", "f16": "f16.yaml", "linear": "example.yaml"}
+
+
+@dataclass(frozen=True)
+class DemoPlant:
+    """A plant the demo can fly: its params file (in config/) and default simulated seconds."""
+
+    config: str
+    duration_s: float
+
+
+# The demo's plant choices (``--plant``, launch ``plant:=``): one row each.  A field plant's
+# file sets ``model: dmdc``; the cylinder wake (plant.kind: cylinder) is one more row.
+DEMO_PLANTS = {
+    "c172": DemoPlant("c172.yaml", 120.0),
+    "f16": DemoPlant("f16.yaml", 300.0),
+    "linear": DemoPlant("example.yaml", 30.0),
+    "linear_field": DemoPlant("linear_field.yaml", 30.0),
+}
+AIRCRAFT_CONFIGS = {name: plant.config for name, plant in DEMO_PLANTS.items()}  # the older name
 
 
 @dataclass(frozen=True)
@@ -41,9 +59,9 @@ def _ros_value(value) -> str:
 
 
 def config_path(aircraft: str) -> Path:
-    """The params file the demo flies ``aircraft`` with (the package's config folder)."""
+    """The params file the demo flies ``aircraft`` (any :data:`DEMO_PLANTS` name) with."""
     if aircraft not in AIRCRAFT_CONFIGS:
-        raise ValueError(f"--aircraft must be one of {', '.join(AIRCRAFT_CONFIGS)}, got {aircraft!r}")
+        raise ValueError(f"--plant must be one of {', '.join(AIRCRAFT_CONFIGS)}, got {aircraft!r}")
     path = CONFIG_DIR / AIRCRAFT_CONFIGS[aircraft]
     if not path.exists():
         from ament_index_python.packages import get_package_share_directory
