@@ -97,7 +97,8 @@ def per_sample(n: int, pairs: int, noise: float, samples: int, window: int, seed
     Xn = np.array([k[2] for k in kept]).T
     sc = est.scaling
     del kept
-    times, batch = timed(lambda: dmdc(sc.x(X), sc.u(U), energy=0.999, Xnext=sc.x(Xn)), repeats=3)
+    # One call (no warm-up): at n = 51,200 and 500 samples it is seconds, and it is the baseline only.
+    times, batch = timed(lambda: dmdc(sc.x(X), sc.u(U), energy=0.999, Xnext=sc.x(Xn)), repeats=1, warmup=0)
     dm = s._stats
     out = {
         "n": n, "latent_r": 2 * pairs, "noise": noise, "samples": samples,

@@ -35,3 +35,4 @@
     method: auto
     seed: 0
     min_samples: 60         # the first fit after the 6 s initial flight (10 Hz)
+    stale_after_s: 3.0      # wall seconds: freezing the scaling over 60 fields takes ~0.3 s

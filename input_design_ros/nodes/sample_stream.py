@@ -23,11 +23,12 @@ from collections.abc import Callable
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float32MultiArray, String
+from threadpoolctl import threadpool_limits
 
 from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
 from ..fields import field_shape, with_field_names
 from ..pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
-from ..session import IdentificationSession
+from ..session import DMDC, IdentificationSession
 from . import messages as M
 
 EARLY_MESSAGES = 10_000
@@ -97,6 +98,10 @@ class SampleStream:
             self.last_error = str(exc)
             self.node.get_logger().error(f"cannot identify: {exc}")
             return
+        if s.model == DMDC:
+            # Every product over the field is memory-bound: BLAS threads only thrash against the
+            # other nodes (the first fit took 1 s instead of 0.2 s on two shared cores).
+            threadpool_limits(limits=1, user_api="blas")
         self.session = IdentificationSession(s)
         self.pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
                                    max_pending=merged["pairing.max_pending"], max_future_s=merged["max_future_s"])
