@@ -30,6 +30,7 @@ from _util import ROOT, emit, log, machine, protect_stdout, summary, timed
 
 protect_stdout()
 import numpy as np  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
 
 from input_design_ros.dmdc import dmdc  # noqa: E402
 from input_design_ros.session import DMDC, IdentificationSession, SessionSettings  # noqa: E402
@@ -79,6 +80,7 @@ def per_sample(n: int, pairs: int, noise: float, samples: int, window: int, seed
     s = session(n, max_rank=max(10, 2 * pairs))
     kept = []
     add_s, est_s = [], []
+    blas_one_thread = threadpool_limits(limits=1, user_api="blas")  # as the field nodes run
     for t in range(samples):
         x, u, xn = field.sample()
         if t >= samples - window:
@@ -90,15 +92,16 @@ def per_sample(n: int, pairs: int, noise: float, samples: int, window: int, seed
             t0 = time.perf_counter()
             s.estimate()
             est_s.append(time.perf_counter() - t0)
+    blas_one_thread.restore_original_limits()  # the batch baseline gets every thread
     steady = add_s[100:]  # after the scaling freeze (sample 50) and the basis' first growth
     est = s.estimate()
-    X = np.array([k[0] for k in kept]).T
+    # Consecutive snapshots (k + 1 states): dmdc's cheapest form, one Gram product.
+    S = np.array([k[0] for k in kept] + [kept[-1][2]]).T
     U = np.array([k[1] for k in kept]).T
-    Xn = np.array([k[2] for k in kept]).T
     sc = est.scaling
     del kept
     # One call (no warm-up): at n = 51,200 and 500 samples it is seconds, and it is the baseline only.
-    times, batch = timed(lambda: dmdc(sc.x(X), sc.u(U), energy=0.999, Xnext=sc.x(Xn)), repeats=1, warmup=0)
+    times, batch = timed(lambda: dmdc(sc.x(S), sc.u(U), energy=0.999), repeats=1, warmup=0)
     dm = s._stats
     out = {
         "n": n, "latent_r": 2 * pairs, "noise": noise, "samples": samples,
@@ -123,6 +126,7 @@ def memory(n: int, pairs: int, noise: float, samples: int, seed: int = 1) -> dic
     tracemalloc.start()
     base = tracemalloc.get_traced_memory()[0]
     s = session(n, max_rank=max(10, 2 * pairs))
+    threadpool_limits(limits=1, user_api="blas")
     held, peak = [], 0
     for t in range(1, samples + 1):
         s.add(*field.sample())
@@ -174,13 +178,15 @@ def main() -> None:
     ap.add_argument("--window", type=int, default=500, help="samples of the batch DMDc baseline")
     ap.add_argument("--quick", action="store_true", help="r = 20 only, 600 samples, 3000 for memory")
     ap.add_argument("--demo", action="store_true", help="also run the fast field demo")
+    ap.add_argument("--no-memory", action="store_true", help="skip the 10^4-sample memory run")
     a = ap.parse_args()
     if a.quick:
         a.samples, a.memory_samples, a.window = 600, 3000, 300
     cases = [(10, 0.0), (10, 0.01)] if a.quick else [(5, 0.0), (5, 0.01), (10, 0.0), (10, 0.01), (15, 0.0),
                                                       (15, 0.01)]
-    result = {"machine": machine(), "per_sample": [per_sample(a.n, p, nz, a.samples, a.window) for p, nz in cases],
-              "memory": memory(a.n, 10, 0.01, a.memory_samples)}
+    result = {"machine": machine(), "per_sample": [per_sample(a.n, p, nz, a.samples, a.window) for p, nz in cases]}
+    if not a.no_memory:
+        result["memory"] = memory(a.n, 10, 0.01, a.memory_samples)
     if a.demo:
         result["demo"] = demo()
     emit(result)

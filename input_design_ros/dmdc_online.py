@@ -47,6 +47,9 @@ GROW_SLACK = 8
 # Eigenvalues of sum x~' x~'^T below this fraction of the largest are numerically zero (squared
 # singular values: 1e-14 is dmdc.SV_RTOL^2).
 EIG_RTOL = 1e-14
+GROW_TOL_MIN = 1e-7
+# A residual below this share of its state is orthogonalised twice ("twice is enough").
+REORTHOGONALISE = 1e-3
 # The per-sample products are memory-bound matrix-vector products: BLAS threads do not speed
 # them up, and on a shared machine (four nodes on two cores) they thrash - 9 ms instead of
 # 2.4 ms for n = 51,200, r = 20 - so an update runs on one BLAS thread.
@@ -99,7 +102,7 @@ class StreamingDMDc:
     """Streaming DMDc for n states and m inputs (see the module docstring).
 
     energy in (0, 1]: share of ``||X'||_F^2`` the model keeps; max_rank: at most that many
-    modes; grow_tol > 0: relative residual ``||x - Q Q^T x|| / ||x||`` above which a state
+    modes; grow_tol in [1e-7, 1]: relative residual ``||x - Q Q^T x|| / ||x||`` above which a state
     grows the basis; forgetting as :class:`SufficientStats` (the energies decay with it).
     """
 
@@ -109,8 +112,8 @@ class StreamingDMDc:
             raise ValueError(f"dmdc.energy must be in (0, 1], got {energy}")
         if max_rank < 1:
             raise ValueError(f"dmdc.max_rank must be at least 1, got {max_rank}")
-        if not grow_tol > 0.0:
-            raise ValueError(f"dmdc.grow_tol must be > 0, got {grow_tol}")
+        if not GROW_TOL_MIN <= grow_tol <= 1.0:  # below, rounding in |v|^2 - |c|^2 would grow the basis
+            raise ValueError(f"dmdc.grow_tol must be in [{GROW_TOL_MIN:g}, 1], got {grow_tol}")
         self.n, self.m = int(n), int(m)
         self.energy, self.max_rank, self.grow_tol = float(energy), int(max_rank), float(grow_tol)
         self.forgetting = float(forgetting)
@@ -201,23 +204,30 @@ class StreamingDMDc:
 
     # -- the basis --------------------------------------------------------------------------
     def _coefficients(self, v: np.ndarray, count: bool) -> np.ndarray:
-        """Q^T v, growing the basis by v's residual when it is above grow_tol of v (classical
-        Gram-Schmidt with one re-orthogonalisation, so the basis stays orthonormal to ~eps)."""
+        """Q^T v, growing the basis by v's residual when it is above grow_tol of v.
+
+        The basis (n x r, ~15 MB at n = 51,200) does not fit in cache, so each pass over it is
+        the cost: a state that does not grow the basis reads it once (its residual energy is
+        ``|v|^2 - |c|^2``, exact enough for a threshold of grow_tol^2 >> eps); one that grows
+        it reads it again for the residual, and a third and fourth time to re-orthogonalise
+        when the residual is below REORTHOGONALISE of v (classical Gram-Schmidt loses
+        orthogonality as eps |v| / |e|)."""
         r = self.r
         Q = self._Q[:, :r]
         vv = float(v @ v)
         if count:
             self.xn_energy += vv
         c = Q.T @ v
-        e = v - Q @ c
-        ee = float(e @ e)
+        ee = max(vv - float(c @ c), 0.0)
         if ee <= (self.grow_tol**2) * vv or vv == 0.0:
             if count:
                 self.discarded_energy += ee
             return c
-        c2 = Q.T @ e  # the second pass: the first loses orthogonality when e << v
-        e -= Q @ c2
-        c += c2
+        e = v - Q @ c
+        if float(e @ e) < REORTHOGONALISE**2 * vv:
+            c2 = Q.T @ e
+            e -= Q @ c2
+            c += c2
         rho = float(np.sqrt(e @ e))
         if r >= self._cap:  # a copy's basis is full: it does not grow
             if count:

@@ -98,7 +98,7 @@ PARAMETERS: tuple[Param, ...] = (
        (IDENTIFIER, PLANNER), minimum=1e-6, maximum=1.0),
     _p("dmdc.max_rank", INTEGER, 30, "dmdc: most reduced modes", (IDENTIFIER, PLANNER), minimum=1, maximum=1000),
     _p("dmdc.grow_tol", DOUBLE, 1e-3, "dmdc: a state grows the basis when its residual outside it exceeds "
-       "this share of its norm", (IDENTIFIER, PLANNER), minimum=1e-12, maximum=1.0),
+       "this share of its norm", (IDENTIFIER, PLANNER), minimum=1e-7, maximum=1.0),
     _p("state_message", STRING, "auto", "the state arrives as joint_state (aircraft/state, named) or, for "
        "a field, image (aircraft/field, 32FC1) or multiarray (aircraft/field_array, Float32MultiArray, "
        "stamped on arrival); auto: image when the vehicle reports a field_shape", (IDENTIFIER, PLANNER),
