@@ -48,8 +48,6 @@ GROW_SLACK = 8
 # singular values: 1e-14 is dmdc.SV_RTOL^2).
 EIG_RTOL = 1e-14
 GROW_TOL_MIN = 1e-7
-# A residual below this share of its state is orthogonalised twice ("twice is enough").
-REORTHOGONALISE = 1e-3
 # The per-sample products are memory-bound matrix-vector products: BLAS threads do not speed
 # them up, and on a shared machine (four nodes on two cores) they thrash - 9 ms instead of
 # 2.4 ms for n = 51,200, r = 20 - so an update runs on one BLAS thread.
@@ -209,9 +207,8 @@ class StreamingDMDc:
         The basis (n x r, ~15 MB at n = 51,200) does not fit in cache, so each pass over it is
         the cost: a state that does not grow the basis reads it once (its residual energy is
         ``|v|^2 - |c|^2``, exact enough for a threshold of grow_tol^2 >> eps); one that grows
-        it reads it again for the residual, and a third and fourth time to re-orthogonalise
-        when the residual is below REORTHOGONALISE of v (classical Gram-Schmidt loses
-        orthogonality as eps |v| / |e|)."""
+        it reads it again for the residual and twice more to re-orthogonalise it (classical
+        Gram-Schmidt, "twice is enough"), so the basis stays orthonormal to ~eps."""
         r = self.r
         Q = self._Q[:, :r]
         vv = float(v @ v)
@@ -224,10 +221,9 @@ class StreamingDMDc:
                 self.discarded_energy += ee
             return c
         e = v - Q @ c
-        if float(e @ e) < REORTHOGONALISE**2 * vv:
-            c2 = Q.T @ e
-            e -= Q @ c2
-            c += c2
+        c2 = Q.T @ e  # always: one pass's error compounds over growths (measured: 1e-6 by r = 11)
+        e -= Q @ c2
+        c += c2
         rho = float(np.sqrt(e @ e))
         if r >= self._cap:  # a copy's basis is full: it does not grow
             if count:

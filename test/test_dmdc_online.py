@@ -179,3 +179,33 @@ def test_session_rejects_a_bad_field_sample():
     with pytest.raises(Err, match="sizes"):
         session.add(np.ones(99), np.zeros(1), np.ones(100))
     assert session.samples == 0
+
+
+def oscillators(n, pairs, k, seed):
+    """Lightly damped latent oscillators (the wake's kind of data): consecutive states differ
+    little, so each new basis column is a small residual of its state."""
+    rng = np.random.default_rng(seed)
+    A = np.zeros((2 * pairs, 2 * pairs))
+    for j, (rho, w) in enumerate(zip(rng.uniform(0.985, 0.999, pairs), rng.uniform(0.02, 0.6, pairs))):
+        A[2 * j:2 * j + 2, 2 * j:2 * j + 2] = rho * np.array([[np.cos(w), -np.sin(w)], [np.sin(w), np.cos(w)]])
+    B = rng.normal(size=2 * pairs)
+    Phi, _ = np.linalg.qr(rng.normal(size=(n, 2 * pairs)))
+    U = (np.sin(0.0125 * np.arange(k)) + 0.5 * rng.normal(size=k))[None, :]
+    Z = np.zeros((2 * pairs, k + 1))
+    Z[:, 0] = rng.normal(size=2 * pairs)
+    for t in range(k):
+        Z[:, t + 1] = A @ Z[:, t] + B * U[0, t]
+    return Phi @ Z, U, rng
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-2])
+def test_the_basis_stays_orthonormal_and_the_energy_below_the_total(noise):
+    """Twenty latent modes, the basis grown to 28 columns and truncated over and over: one
+    Gram-Schmidt pass per growth lost orthogonality geometrically (1e-6 by the eleventh column)."""
+    X, U, rng = oscillators(3000, 10, 400, seed=7)
+    X = X + noise * np.abs(X).mean() * rng.normal(size=X.shape)
+    s = stream(X, U, energy=0.999, max_rank=20)
+    Q = s._Q[:, :s.r]
+    assert np.abs(Q.T @ Q - np.eye(s.r)).max() < 1e-10
+    assert np.trace(s.stats.XnXn) <= s.xn_energy * (1 + 1e-12)
+    assert 0.99 < s.reduction().energy <= 1.0
