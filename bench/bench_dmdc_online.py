@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import random
 import statistics
 import subprocess
 import sys
@@ -151,8 +153,11 @@ def demo() -> dict:
     cmd = [sys.executable, "-m", "input_design_ros.cli", "demo", "--plant", "linear_field", "--fast", "--json",
            "--no-report", "--out", str(out_dir)]
     log("running " + " ".join(cmd))
+    # A private DDS domain on this host: another graph on the same domain mixes into the demo.
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 101)),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=900)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=900, env=env)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         return {"error": proc.stderr[-2000:], "returncode": proc.returncode}

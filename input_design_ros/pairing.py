@@ -73,8 +73,15 @@ def select(names: Sequence[str], values: Sequence[float], wanted: Sequence[str])
         index[name] = i
     missing = [w for w in wanted if w not in index]
     if missing:
-        raise SignalMismatch(f"missing {', '.join(missing)} (message has {', '.join(names) or 'no names'})")
+        raise SignalMismatch(f"missing {_few(missing)} (message has {_few(names) or 'no names'})")
     return np.array([values[index[w]] for w in wanted], dtype=float)
+
+
+def _few(names: Sequence[str], shown: int = 8) -> str:
+    """Names for a message: a field has tens of thousands."""
+    if len(names) <= shown:
+        return ", ".join(names)
+    return f"{', '.join(names[:shown])} ... ({len(names)} names)"
 
 
 @dataclass(frozen=True)

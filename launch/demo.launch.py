@@ -20,7 +20,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 ARGUMENTS = {
-    "aircraft": ("c172", "c172, f16 or linear"),
+    "aircraft": ("c172", "the plant: c172, f16, linear or linear_field (graph.DEMO_PLANTS)"),
     "fast": ("false", "lockstep on /clock (as fast as the graph) instead of real time"),
     "duration": ("0", "simulated seconds (0: the aircraft's default)"),
     "method": ("", "planner or baseline (empty: the params file's)"),

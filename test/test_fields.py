@@ -86,3 +86,9 @@ def test_image_and_array_round_trips():
     arr.layout.dim[0].size = 5
     with pytest.raises(ValueError, match="do not match"):
         M.array_field(arr)
+
+
+def test_a_foreign_message_is_rejected_in_one_line():
+    with pytest.raises(SignalMismatch) as err:
+        select(["x1", "x2"], [1.0, 2.0], field_names((160, 320)))
+    assert len(str(err.value)) < 200 and "51200 names" in str(err.value)

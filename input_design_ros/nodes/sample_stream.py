@@ -115,7 +115,10 @@ class SampleStream:
             self.on_ready()
         early = sorted(list(self._early) + list(self._early_fields), key=lambda e: e[0])
         self._early, self._early_fields = deque(maxlen=EARLY_MESSAGES), deque(maxlen=EARLY_FIELDS)
+        field = shape is not None and self.state_message == "auto"
         for _, kind, stamp, names, values in early:
+            if field and kind == "state" and names is not None:
+                continue  # a field plant's state is its image (as _on_state decides once it is known)
             self._offer(kind, stamp, names, values)
 
     # -- messages ----------------------------------------------------------------------------
