@@ -141,6 +141,8 @@ class StreamingDMDc:
             self._update(x, u, xn)
 
     def _update(self, x: np.ndarray, u: np.ndarray, xn: np.ndarray) -> None:
+        if self.r + 2 > self._cap:  # room for x and x' to grow the basis
+            self._truncate()
         if self.forgetting < 1.0:
             self.xn_energy *= self.forgetting
             self.discarded_energy *= self.forgetting
@@ -155,8 +157,6 @@ class StreamingDMDc:
             cx = np.concatenate([cx, self._Q[:, r_x:self.r].T @ x])
         self._cached = (xn, cn, self.r)
         self.stats._accumulate(cx, u, cn)
-        if self.r >= self._cap:
-            self._truncate()
 
     def add_block(self, X: np.ndarray, U: np.ndarray, Xn: np.ndarray) -> None:
         """k checked samples (n, k), (m, k), (n, k), oldest first."""
