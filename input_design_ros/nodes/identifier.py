@@ -80,9 +80,9 @@ class Identifier(Node):
     def _figures(est) -> dict:
         out = {"trace_gamma": est.trace_gamma, "trace_cov": est.trace_cov, "rmse": est.rmse,
                "sigma2": est.sigma2, "samples": est.samples, "rank": est.rank}
-        if est.reduction is not None:  # dmdc: the reduced model's size and what it captures
-            out.update(modes=est.reduction.basis.k, basis_columns=est.reduction.basis.r,
-                       energy=est.reduction.energy)
+        red = getattr(est, "reduction", None)  # dmdc: the reduced model's size and what it captures
+        if red is not None:
+            out.update(modes=red.basis.k, basis_columns=red.basis.r, energy=red.energy)
         return out
 
     def _tick(self) -> None:
