@@ -92,3 +92,18 @@ def test_a_foreign_message_is_rejected_in_one_line():
     with pytest.raises(SignalMismatch) as err:
         select(["x1", "x2"], [1.0, 2.0], field_names((160, 320)))
     assert len(str(err.value)) < 200 and "51200 names" in str(err.value)
+
+
+def test_the_demo_names_its_plant_with_one_option_from_one_table():
+    from input_design_ros.cli import build_parser
+    from input_design_ros.graph import DEMO_PLANTS, config_path
+
+    parser = build_parser()
+    assert parser.parse_args(["demo", "--plant", "linear_field"]).aircraft == "linear_field"
+    assert parser.parse_args(["demo", "--aircraft", "f16"]).aircraft == "f16"  # the older name
+    with pytest.raises(SystemExit):
+        parser.parse_args(["demo", "--plant", "zeppelin"])
+    for name in DEMO_PLANTS:
+        assert config_path(name).exists()
+    field = config_path("linear_field").read_text()
+    assert "field_shape: [160, 320]" in field and "model: dmdc" in field
