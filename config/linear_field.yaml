@@ -36,3 +36,8 @@
     seed: 0
     min_samples: 60         # the first fit after the 6 s initial flight (10 Hz)
     stale_after_s: 3.0      # wall seconds: freezing the scaling over 60 fields takes ~0.3 s
+    # The applied inputs (small messages) can trail the images (another DDS writer) by more than
+    # the default 10 samples in a fast flight: a state then settles without its input (measured
+    # once at real-time factor 7: 102 of 300).  50 pending fields hold 20 MB.
+    pairing:
+      max_pending: 50
