@@ -65,3 +65,76 @@ def test_dmdc_bad_data():
     rng = np.random.default_rng(2)
     with pytest.raises(DataError, match="too few"):
         dmdc(rng.normal(size=(50, 6)), rng.normal(size=(1, 5)))
+
+
+def _svd_reference(X, U, p, r):
+    """Proctor et al. (2016), eqs. for DMDc with an unknown B, straight from two truncated SVDs:
+    Z = [X; U] ~ U_t S_t V_t^T (rank p), X' ~ U_h S_h V_h^T (rank r),
+    A~ = U_h^T X' V_t S_t^-1 U_t1^T U_h, B~ = U_h^T X' V_t S_t^-1 U_t2^T.
+    Returns the full-space operators U_h A~ U_h^T (n x n) and U_h B~ (n x m), which do not
+    depend on the signs of the singular vectors, and the kept singular values."""
+    Xp, Xn = X[:, :-1], X[:, 1:]
+    n = X.shape[0]
+    Ut, St, Vt = np.linalg.svd(np.vstack([Xp, U]), full_matrices=False)
+    Ut, St, Vt = Ut[:, :p], St[:p], Vt[:p].T
+    Uh, Sh, _ = np.linalg.svd(Xn, full_matrices=False)
+    Uh, Sh = Uh[:, :r], Sh[:r]
+    core = Uh.T @ Xn @ Vt / St
+    A = core @ Ut[:n].T @ Uh
+    B = core @ Ut[n:].T
+    return Uh @ A @ Uh.T, Uh @ B, St, Sh
+
+
+def _noisy_system(rng, n=8, m=2, k=300, sigma=0.05):
+    A = rng.normal(size=(n, n))
+    A *= 0.95 / np.max(np.abs(np.linalg.eigvals(A)))
+    B = rng.normal(size=(n, m))
+    X = np.zeros((n, k + 1))
+    U = rng.normal(size=(m, k))
+    for t in range(k):
+        X[:, t + 1] = A @ X[:, t] + B @ U[:, t] + sigma * rng.normal(size=n)
+    return X, U
+
+
+@pytest.mark.parametrize("p, r", [(10, 8), (9, 8), (8, 6), (7, 4), (5, 3), (3, 1)])
+def test_truncation_matches_truncated_svd_reference(p, r):
+    """The Gram-matrix path must give the textbook two-SVD model at every (p, r), and the
+    truncation must be real: the reduced operators have rank r and the fit error grows as p
+    and r shrink (n = 8, m = 2, so (10, 8) is the untruncated least-squares model)."""
+    rng = np.random.default_rng(10)
+    X, U = _noisy_system(rng)
+    n, m = X.shape[0], U.shape[0]
+    model = dmdc(X, U, p=p, r=r)
+    A_ref, B_ref, St, Sh = _svd_reference(X, U, p, r)
+    assert (model.p, model.r) == (p, r)
+    assert model.A.shape == (r, r) and model.B.shape == (r, m) and model.basis.shape == (n, r)
+    np.testing.assert_allclose(model.sv_z, St, rtol=1e-8)
+    np.testing.assert_allclose(model.sv_x, Sh, rtol=1e-8)
+    P = model.basis
+    np.testing.assert_allclose(P.T @ P, np.eye(r), atol=1e-9)
+    scale = np.max(np.abs(A_ref))
+    np.testing.assert_allclose(P @ model.A @ P.T, A_ref, atol=1e-7 * scale)
+    np.testing.assert_allclose(P @ model.B, B_ref, atol=1e-7 * np.max(np.abs(B_ref)))
+    # Theta = [A B] in full space lives in the r POD modes of X': rank r, not n.
+    theta = np.hstack([P @ model.A @ P.T, P @ model.B])
+    assert np.linalg.matrix_rank(theta, tol=1e-9 * scale) == r
+    # One-step prediction error over the data equals the reference model's.
+    Xp, Xn = X[:, :-1], X[:, 1:]
+    err = np.linalg.norm(Xn - P @ (model.A @ (P.T @ Xp) + model.B @ U))
+    err_ref = np.linalg.norm(Xn - A_ref @ Xp - B_ref @ U)
+    assert err == pytest.approx(err_ref, rel=1e-8)
+    full = dmdc(X, U)
+    err_full = np.linalg.norm(Xn - full.basis @ (full.A @ (full.basis.T @ Xp) + full.B @ U))
+    if (p, r) == (n + m, n):
+        assert err == pytest.approx(err_full, rel=1e-9)
+    else:
+        assert err > err_full * (1 + 1e-3)
+    # Reduced noise statistics from the reduced regressors Z~ = [U_h^T X; U] and the reduced
+    # residual, per reduced state over k - r - m degrees of freedom.
+    Zr = np.vstack([P.T @ Xp, U])
+    res = P.T @ Xn - model.A @ (P.T @ Xp) - model.B @ U
+    sigma2 = np.sum(res**2) / (r * (Xp.shape[1] - r - m))
+    assert model.sigma2 == pytest.approx(sigma2, rel=1e-8)
+    np.testing.assert_allclose(model.gamma, sigma2 * np.linalg.inv(Zr @ Zr.T), rtol=1e-6)
+    all_sv = np.linalg.svd(np.vstack([Xp, U]), compute_uv=False)
+    assert model.energy_z == pytest.approx(np.sum(St**2) / np.sum(all_sv**2))
