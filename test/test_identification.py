@@ -45,52 +45,102 @@ def test_recovers_known_system(system):
     assert fit.rmse == pytest.approx(np.sqrt(fit.trace_cov / (3 * 5)))
 
 
+# Monte-Carlo tolerances are Z standard errors of the estimate at hand, computed from the
+# number of draws (and the draws' own spread), not fixed percentages: a 4-sigma miss on one
+# of the ~30 checks below has probability ~2e-3, and the seeds are fixed.
+Z_TOL = 4.0
+
+
 def test_predicted_covariance_matches_monte_carlo(system):
     """The paper's heart: Cov(Theta) = I (x) sigma^2 (Z Z^T)^-1, as a statistic.
 
     Fix the regressors Z (inputs and states of one noisy trajectory used as a fixed design) and
-    redraw only the noise on X' = Theta Z + V: the least-squares estimates must then be spread
-    exactly as predicted, entry by entry, and the predicted trace must match the mean squared
-    error.  With R draws the relative standard error of a variance estimate is sqrt(2/R).
+    redraw only the noise on X' = Theta Z + V: the code's estimates must then be spread exactly
+    as its own Gamma says, entry by entry, rows uncorrelated, and the predicted trace must match
+    the mean squared error.
     """
     A, B = system
     n, m = B.shape
+    d = n + m
     rng = np.random.default_rng(1)
     sigma = 0.05
     X, U = simulate(A, B, 60, sigma, rng)
     Z = np.vstack([X[:, :-1], U])
+    k = Z.shape[1]
     theta = np.hstack([A, B])
-    draws = 4000
-    est = np.empty((draws, n, n + m))
-    pred_trace = np.empty(draws)
+    draws = 2500
+    est = np.empty((draws, n, d))
+    gammas = np.empty((draws, d, d))
     for i in range(draws):
-        Xn = theta @ Z + rng.normal(0, sigma, (n, Z.shape[1]))
+        Xn = theta @ Z + rng.normal(0, sigma, (n, k))
         fit = fit_least_squares(X[:, :-1], U, Xn)
         est[i] = fit.theta
-        pred_trace[i] = fit.trace_cov
+        gammas[i] = fit.gamma
+    # Gamma is sigma2_hat (Z Z^T)^-1 exactly, draw by draw.
+    np.testing.assert_allclose(fit.gamma / fit.sigma2, np.linalg.inv(Z @ Z.T), rtol=1e-9)
     err = est - theta
-    mc_trace = np.mean(np.sum(err**2, axis=(1, 2)))
     true_gamma = sigma**2 * np.linalg.inv(Z @ Z.T)
-    # E[sigma2_hat] = sigma^2 (unbiased estimator), so the mean predicted trace is unbiased too.
-    assert np.mean(pred_trace) == pytest.approx(n * np.trace(true_gamma), rel=0.02)
-    assert mc_trace == pytest.approx(n * np.trace(true_gamma), rel=4 * np.sqrt(2 / draws) + 0.02)
-    # Each row of Theta has covariance Gamma (the Kronecker structure I_n (x) Gamma).
-    for row in range(n):
-        emp = np.cov(err[:, row, :].T)
-        assert np.allclose(emp, true_gamma, atol=0.1 * np.max(np.abs(true_gamma)))
-    # Different rows are uncorrelated.
-    cross = np.mean(err[:, 0, :][:, :, None] * err[:, 1, :][:, None, :], axis=0)
-    assert np.max(np.abs(cross)) < 0.1 * np.max(np.abs(true_gamma))
+    g = np.sqrt(np.diag(true_gamma))
+
+    # Entry-wise: the Monte-Carlo covariance of the rows (mean known to be zero; the n rows
+    # pooled, R n samples) against the mean of the code's Gamma.  Var of an entry of a sample
+    # covariance of N(0, G) vectors is (G_ii G_jj + G_ij^2) / N; the mean Gamma adds the
+    # spread of sigma2_hat, Var = 2 sigma^4 / (n (k - d)) per draw.
+    rows = err.reshape(draws * n, d)
+    emp = rows.T @ rows / rows.shape[0]
+    mean_gamma = gammas.mean(axis=0)
+    se_emp = np.sqrt((np.outer(g**2, g**2) + true_gamma**2) / rows.shape[0])
+    se_mean = np.abs(true_gamma) * np.sqrt(2.0 / (n * (k - d) * draws))
+    z = np.abs(emp - mean_gamma) / np.hypot(se_emp, se_mean)
+    assert z.max() < Z_TOL, z
+    # The code's Gamma is unbiased for the true one (E sigma2_hat = sigma^2 in a fixed design).
+    z_true = np.abs(mean_gamma - true_gamma) / (se_mean + 1e-300 * (se_mean == 0))
+    assert z_true.max() < Z_TOL, z_true
+    # Different rows are uncorrelated: E[e_0i e_1j] = 0, se sqrt(G_ii G_jj / R).
+    cross = err[:, 0, :].T @ err[:, 1, :] / draws
+    assert (np.abs(cross) / (np.outer(g, g) / np.sqrt(draws))).max() < Z_TOL
+
+    # Trace: the mean squared error of Theta against the mean predicted n tr Gamma, the
+    # standard error of each from the spread of its R per-draw values.
+    sq = np.sum(err**2, axis=(1, 2))
+    pred = n * np.trace(gammas, axis1=1, axis2=2)
+    se = np.hypot(sq.std(ddof=1), pred.std(ddof=1)) / np.sqrt(draws)
+    assert abs(sq.mean() - pred.mean()) < Z_TOL * se
+    assert abs(pred.mean() - n * np.trace(true_gamma)) < Z_TOL * pred.std(ddof=1) / np.sqrt(draws)
+
+
+def _sigma2_ratios(system, draws, k, sigma, rng, fixed_design):
+    A, B = system
+    n, m = B.shape
+    X0, U0 = simulate(A, B, k, sigma, rng)
+    out = np.empty(draws)
+    for i in range(draws):
+        if fixed_design:
+            Xn = A @ X0[:, :-1] + B @ U0 + rng.normal(0, sigma, (n, k))
+            out[i] = fit_least_squares(X0[:, :-1], U0, Xn).sigma2
+        else:
+            X, U = simulate(A, B, k, sigma, rng)
+            out[i] = fit_least_squares(X, U).sigma2
+    return out / sigma**2
 
 
 def test_sigma2_estimator_is_unbiased_at_small_k(system):
-    A, B = system
-    rng = np.random.default_rng(2)
-    vals = []
-    for _ in range(2000):
-        X, U = simulate(A, B, 12, 0.1, rng)  # k = 12, d = 5: the dof correction matters
-        vals.append(fit_least_squares(X, U).sigma2)
-    assert np.mean(vals) == pytest.approx(0.01, rel=0.03)
+    """SSR / (n (k - d)) is exactly unbiased when the regressors are fixed (Gauss-Markov): at
+    k = 12, d = 5 the degrees-of-freedom correction is a factor 12/7, so a wrong count (k - d
+    +- 1, k, d) moves the mean by >= 12 %, against a 4-sigma band of ~2 % here."""
+    ratio = _sigma2_ratios(system, 4000, 12, 0.1, np.random.default_rng(2), fixed_design=True)
+    assert abs(ratio.mean() - 1.0) < Z_TOL * ratio.std(ddof=1) / np.sqrt(ratio.size)
+
+
+def test_sigma2_small_sample_bias_with_dynamic_regressors(system):
+    """On a real trajectory the regressors x_t depend on past noise, Gauss-Markov does not
+    hold, and sigma2_hat has a known small-sample bias downwards of order 1/k (as for any
+    least-squares AR fit).  Here, k = 12 from x_0 = 0: E[sigma2_hat] / sigma^2 = 0.985 +- 0.002
+    (20000 draws).  The test allows that bias (down to -3 %) but no upward bias beyond the
+    draws' standard error, and is far tighter than the 12/7 the dof correction is worth."""
+    ratio = _sigma2_ratios(system, 4000, 12, 0.1, np.random.default_rng(2), fixed_design=False)
+    se = ratio.std(ddof=1) / np.sqrt(ratio.size)
+    assert 0.97 < ratio.mean() < 1.0 + Z_TOL * se
 
 
 def test_online_equals_batch(system):
