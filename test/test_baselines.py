@@ -155,8 +155,11 @@ def test_multisine_orthogonal_distinct_and_feasible():
     # starts next to a zero crossing, so no ramp was needed from u_prev = 0
     assert (np.abs(u[0]) <= d + TOL).all()
     np.testing.assert_array_equal(r.ramp_deviation, 0)
-    np.testing.assert_allclose(r.rpf, relative_peak_factor(u))
-    np.testing.assert_allclose(r.max_step, max_step(u, np.zeros(4)))
+    # Reported figures from their definitions, not through the helpers the code uses:
+    # RPF = range / (2 sqrt 2 rms about zero) (Morelli), max step from u_prev = 0.
+    rpf = np.ptp(u, axis=0) / (2 * np.sqrt(2) * np.sqrt(np.mean(u**2, axis=0)))
+    np.testing.assert_allclose(r.rpf, rpf, rtol=1e-12)
+    np.testing.assert_allclose(r.max_step, np.maximum(np.abs(u[0]), np.abs(np.diff(u, axis=0)).max(axis=0)))
     np.testing.assert_allclose(np.abs(u).max(axis=0), r.amplitude)
     assert ((r.scale > 0) & (r.scale <= 1)).all()
 
