@@ -1,0 +1,182 @@
+"""The smaller promises of identification.py a mutation run found unguarded: names carried
+into fits and error messages, the fields of the data-unit fit, edge cases of scaling and rank,
+and every size check on the online path.  Expected values are written out, not recomputed
+with the module's own helpers."""
+
+import numpy as np
+import pytest
+
+from input_design_ros.identification import (
+    DataError,
+    Scaling,
+    SufficientStats,
+    fit_least_squares,
+    identify,
+    numerical_rank,
+)
+
+STATES = ("pitch", "q")
+CONTROLS = ("elevator", "throttle")
+
+
+def _data(k=200, seed=0):
+    rng = np.random.default_rng(seed)
+    A = np.array([[0.9, 0.1], [-0.2, 0.7]])
+    B = np.array([[0.5, 0.0], [0.1, 0.3]])
+    X = np.zeros((2, k + 1))
+    U = rng.normal(size=(2, k))
+    for t in range(k):
+        X[:, t + 1] = A @ X[:, t] + B @ U[:, t] + 0.01 * rng.normal(size=2)
+    # Data units far from 1 and an offset, so a scaling that is not applied shows.
+    return np.diag([100.0, 0.01]) @ X, 3.0 * U, A, B
+
+
+def test_identify_returns_data_units_with_the_scaled_statistics_and_names():
+    X, U, A, B = _data()
+    fit, scaled, scaling = identify(X, U, state_names=STATES, control_names=CONTROLS)
+    raw = fit_least_squares(X, U)
+    np.testing.assert_allclose(fit.A, raw.A, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(fit.B, raw.B, rtol=1e-6, atol=1e-9)
+    assert fit.B[0, 0] == pytest.approx(100.0 * 0.5 / 3.0, rel=0.02)
+    assert fit.sigma2 == scaled.sigma2 and fit.samples == scaled.samples == 200
+    np.testing.assert_array_equal(fit.gamma, scaled.gamma)
+    assert fit.state_names == scaled.state_names == STATES
+    assert fit.control_names == scaled.control_names == CONTROLS
+    np.testing.assert_allclose(scaling.x_scale, np.ptp(X, axis=1))
+    # A scaling passed in is the one used (objectives of different data sets stay comparable).
+    given = Scaling(np.zeros(2), np.array([50.0, 0.02]), np.zeros(2), np.array([1.0, 1.0]))
+    fit2, scaled2, used = identify(X, U, scaling=given)
+    assert used is given
+    np.testing.assert_allclose(scaled2.A, given.model_to_scaled(fit2.A, fit2.B)[0])
+    np.testing.assert_allclose(fit2.A, raw.A, rtol=1e-6, atol=1e-9)
+    assert fit2.state_names == ("x0", "x1") and fit2.control_names == ("u0", "u1")
+
+
+@pytest.mark.parametrize("where, message", [
+    ("X", "X contains NaN/inf in q (first at sample 7"),
+    ("U", "U contains NaN/inf in throttle (first at sample 7"),
+])
+def test_identify_names_the_signal_holding_a_nan(where, message):
+    X, U, _, _ = _data()
+    (X if where == "X" else U)[1, 7] = np.nan
+    with pytest.raises(DataError, match=message.replace("(", r"\(")):
+        identify(X, U, state_names=STATES, control_names=CONTROLS)
+
+
+def test_summary_and_predict():
+    X, U, _, _ = _data()
+    fit = fit_least_squares(X, U, state_names=STATES, control_names=CONTROLS)
+    s = fit.summary()
+    assert s == {
+        "A": fit.A.tolist(), "B": fit.B.tolist(), "sigma2": fit.sigma2,
+        "trace_gamma": float(np.trace(fit.gamma)), "trace_cov": 2 * float(np.trace(fit.gamma)),
+        "rmse": float(np.sqrt(2 * np.trace(fit.gamma) / (2 * 4))), "samples": 200,
+        "state_names": list(STATES), "control_names": list(CONTROLS),
+    }
+    x, u = np.array([1.0, -2.0]), np.array([0.5, 3.0])
+    np.testing.assert_allclose(fit.predict(x, u), fit.A @ x + fit.B @ u)
+    np.testing.assert_allclose(fit.predict(np.column_stack([x, x]), np.column_stack([u, u]))[:, 1],
+                               fit.A @ x + fit.B @ u)
+
+
+def test_scaling_edge_cases():
+    # A signal constant at its given offset (an input held at trim) is left unscaled; one
+    # constant elsewhere is scaled by its magnitude, so the rank check still sees it.
+    X = np.vstack([np.full(5, 7.0), np.arange(5.0)])
+    U = np.vstack([np.full(5, 2.0), np.full(5, -4.0)])
+    s = Scaling.from_data(X, U, x_offset=np.array([7.0, 1.0]), u_offset=np.array([2.0, 0.0]))
+    np.testing.assert_array_equal(s.x_scale, [1.0, 4.0])
+    np.testing.assert_array_equal(s.u_scale, [1.0, 4.0])
+    np.testing.assert_array_equal(s.x_offset, [7.0, 1.0])
+    np.testing.assert_array_equal(s.u_offset, [2.0, 0.0])
+    np.testing.assert_allclose(s.x(np.array([8.0, 3.0])), [1.0, 0.5])
+    np.testing.assert_allclose(s.x_data(np.array([1.0, 0.5])), [8.0, 3.0])
+    np.testing.assert_allclose(s.u_data(np.array([[1.0], [0.5]])), [[3.0], [2.0]])
+    # One sample: ranges are zero, magnitudes are not; no samples: unit scales.
+    one = Scaling.from_data(np.array([[2.0], [-0.5]]), np.array([[0.0]]))
+    np.testing.assert_array_equal(one.x_scale, [2.0, 0.5])
+    np.testing.assert_array_equal(one.u_scale, [1.0])
+    none = Scaling.from_data(np.zeros((3, 0)), np.zeros((1, 0)))
+    np.testing.assert_array_equal(none.x_scale, np.ones(3))
+    assert s.to_dict() == {"x_offset": [7.0, 1.0], "x_scale": [1.0, 4.0],
+                           "u_offset": [2.0, 0.0], "u_scale": [1.0, 4.0]}
+    with pytest.raises(ValueError, match="center must be 'none' or 'mean'"):
+        Scaling.from_data(X, U, center="median")
+    # Scaled B: divide by the state's scale, multiply by the input's.
+    A_s, B_s = s.model_to_scaled(np.eye(2), np.array([[1.0, 2.0], [3.0, 4.0]]))
+    np.testing.assert_allclose(B_s, [[1.0, 8.0], [0.75, 4.0]])
+
+
+def test_numerical_rank_known_matrices():
+    assert numerical_rank(np.zeros((0, 0))) == 0
+    assert numerical_rank(np.zeros((1, 1))) == 0
+    assert numerical_rank(np.zeros((3, 3))) == 0
+    assert numerical_rank(np.eye(3, dtype=int)) == 3
+    assert numerical_rank(0.5 * np.eye(2)) == 2  # small but nonzero energy counts
+    v = np.array([1.0, 2.0, 3.0])
+    w = np.array([0.0, 1.0, -1.0])
+    assert numerical_rank(np.outer(v, v) + np.outer(w, w)) == 2
+    # A zero signal next to two good ones.
+    assert numerical_rank(np.diag([1.0, 0.0, 4.0])) == 2
+    # Collinear to 1e-10 (below RANK_RTOL = 1e-8) is rank-deficient; to 1e-6 is not.
+    for eps, rank in ((1e-10, 1), (1e-6, 2)):
+        Z = np.array([[1.0, 0.0, 1.0, 2.0], [1.0, eps, 1.0, 2.0]])
+        assert numerical_rank(Z @ Z.T) == rank
+
+
+def test_online_fit_names_samples_and_too_few():
+    X, U, _, _ = _data(k=4)
+    stats = SufficientStats(2, 2, state_names=STATES, control_names=CONTROLS)
+    stats.add_block(X, U)
+    # k = d = 4 samples: no degrees of freedom left for the noise.
+    with pytest.raises(DataError, match=r"too few samples: 4 for 4 regressors .*need more than 4"):
+        stats.fit()
+    X, U, _, _ = _data(k=30)
+    named = SufficientStats.from_data(X, U, state_names=STATES, control_names=CONTROLS).fit()
+    assert named.state_names == STATES and named.control_names == CONTROLS and named.samples == 30
+    plain = SufficientStats.from_data(X, U).fit()
+    assert plain.state_names == ("x0", "x1") and plain.control_names == ("u0", "u1")
+
+
+@pytest.mark.parametrize("bad", [{"x": np.ones(3)}, {"u": np.ones(1)}, {"x_next": np.ones(1)}])
+def test_online_add_checks_each_size(bad):
+    sample = {"x": np.ones(2), "u": np.ones(2), "x_next": np.ones(2)} | bad
+    stats = SufficientStats(2, 2)
+    with pytest.raises(DataError, match="sample sizes"):
+        stats.add(**sample)
+    assert stats.count == 0
+
+
+@pytest.mark.parametrize("field, message", [
+    ("x", "sample x contains NaN/inf (1 values, first: q)"),
+    ("u", "sample u contains NaN/inf (1 values, first: throttle)"),
+    ("x_next", "sample x' contains NaN/inf (1 values, first: q)"),
+])
+def test_online_add_names_the_bad_signal(field, message):
+    sample = {"x": np.ones(2), "u": np.ones(2), "x_next": np.ones(2)}
+    sample[field] = np.array([1.0, np.inf])
+    stats = SufficientStats(2, 2, state_names=STATES, control_names=CONTROLS)
+    with pytest.raises(DataError) as err:
+        stats.add(**sample)
+    assert str(err.value) == message
+
+
+def test_online_block_checks():
+    stats = SufficientStats(2, 2, control_names=CONTROLS)
+    with pytest.raises(DataError, match=r"block has n=3, m=2; expected 2, 2"):
+        stats.add_block(np.ones((3, 6)), np.ones((2, 5)))
+    with pytest.raises(DataError, match=r"block has n=2, m=1; expected 2, 2"):
+        stats.add_block(np.ones((2, 6)), np.ones((1, 5)))
+    U = np.ones((2, 5))
+    U[1, 2] = np.nan
+    with pytest.raises(DataError, match=r"U contains NaN/inf in throttle"):
+        stats.add_block(np.ones((2, 6)), U)
+    X = np.ones((2, 6))
+    X[0, 5] = np.nan  # in X' only
+    with pytest.raises(DataError, match=r"X contains NaN/inf in row 0"):
+        stats.add_block(X, np.ones((2, 5)))
+    assert stats.count == 0
+    for lam in (0.0, -0.5, 1.5):
+        with pytest.raises(ValueError, match="forgetting must be in"):
+            SufficientStats(2, 2, forgetting=lam)
+    SufficientStats(2, 2, forgetting=1.0)
