@@ -21,8 +21,8 @@ import math
 import numpy as np
 import pytest
 
-jsbsim = pytest.importorskip("jsbsim")
-
+# No importorskip: jsbsim is pinned in requirements.lock, so a broken install must fail these
+# tests (the imports below need it), not turn them into skips.
 from input_design_ros.plants.aircraft import AIRCRAFT_DEFAULTS, FT  # noqa: E402
 from input_design_ros.plants.base import Plant  # noqa: E402
 from input_design_ros.plants.jsbsim_diagnostics import truth_doublet_errors  # noqa: E402
@@ -207,7 +207,9 @@ def test_measurement_noise_is_seeded_and_sized():
     np.testing.assert_array_equal(runs[0], runs[1])
     resid = np.diff(runs[0], axis=0)  # trim barely moves in 20 s: differences are noise
     np.testing.assert_allclose(resid.std(axis=0) / math.sqrt(2), std, rtol=0.2)
-    np.testing.assert_array_equal(p.x_trim, p.x_trim)  # x_trim itself stays noise-free
+    # x_trim itself stays noise-free: the same as a noise-free plant's, and across resets.
+    quiet = JSBSimPlant(aircraft="f16", compute_truth=False, seed=4)
+    np.testing.assert_array_equal(p.x_trim, quiet.x_trim)
     assert np.abs(p.reset(11) - p.x_trim).max() > 0
 
 

@@ -28,7 +28,6 @@ INFO_KEYS = {"kind", "state_names", "control_names", "dt", "x_trim", "u_trim", "
 
 @pytest.fixture(scope="module")
 def c172p():
-    pytest.importorskip("jsbsim")
     # Noise and turbulence on, so the flight test also checks that both forms draw the plant's
     # random numbers in the same order; the dotted keys are what a ROS params file gives.
     return make_plant({"kind": "jsbsim", "aircraft": "c172p", "design_rate_hz": 10.0,
@@ -39,7 +38,6 @@ def c172p():
 # -- building ------------------------------------------------------------------------------
 
 def test_jsbsim_is_the_default_kind():
-    pytest.importorskip("jsbsim")
     plant = make_plant({"aircraft": "c172p", "compute_truth": False}, seed=1)
     assert plant.kind == "jsbsim" and plant.aircraft == "c172p" and plant.dt == pytest.approx(0.1)
 
@@ -131,7 +129,6 @@ def test_npz_errors_name_the_file_and_the_arrays(tmp_path):
 
 
 def test_jsbsim_config_errors_are_plant_config_errors():
-    pytest.importorskip("jsbsim")
     with pytest.raises(PlantConfigError, match="unknown JSBSim plant config key"):
         make_plant({"kind": "jsbsim", "aircraft": "c172p", "altitude": 1000})
     with pytest.raises(PlantConfigError, match="plant.turbulence is given both"):
@@ -244,7 +241,6 @@ def test_scenario_flies_the_factory_flight():
 
 
 def test_split_modules_are_re_exported():
-    pytest.importorskip("jsbsim")
     from input_design_ros.plants import jsbsim_config, jsbsim_plant, jsbsim_truth
 
     assert jsbsim_plant.JSBSimPlantConfig is jsbsim_config.JSBSimPlantConfig
