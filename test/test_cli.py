@@ -34,8 +34,18 @@ def test_identify_json_recovers_the_example_system(data):
     assert np.max(np.abs(A - truth["A_true"])) < 0.05
     assert np.max(np.abs(B - truth["B_true"])) < 0.05
     assert out["samples"] == 300
-    for key in ("sigma2", "trace_gamma", "rmse"):
-        assert out[key] > 0 and np.isfinite(out[key])
+    # The statistics from their definitions (README: each signal divided by its range, no
+    # offset), by numpy's lstsq rather than the package's QR path.
+    X, U = truth["X"], truth["U"]
+    Xs, Us = X / np.ptp(X, axis=1)[:, None], U / np.ptp(U, axis=1)[:, None]
+    Z, Xn = np.vstack([Xs[:, :-1], Us]), Xs[:, 1:]
+    theta = np.linalg.lstsq(Z.T, Xn.T, rcond=None)[0].T
+    sigma2 = np.sum((Xn - theta @ Z) ** 2) / (4 * (300 - 6))
+    trace_gamma = sigma2 * np.trace(np.linalg.inv(Z @ Z.T))
+    assert out["sigma2"] == pytest.approx(sigma2, rel=1e-8)
+    assert out["trace_gamma"] == pytest.approx(trace_gamma, rel=1e-8)
+    assert out["trace_cov"] == pytest.approx(4 * trace_gamma, rel=1e-8)
+    assert out["rmse"] == pytest.approx(np.sqrt(trace_gamma / 6), rel=1e-8)
     assert out["state_names"] == ["x1", "x2", "v1", "v2"]
     assert "A =" in cli("identify", data).stdout
 
@@ -109,6 +119,16 @@ def test_experiment_smoke_json(tmp_path):
         e = out["methods"][m]
         for key in ("objective_median", "objective_iqr", "rmse_truth_median", "solve_time_median_s"):
             assert np.isfinite(e[key])
+        assert e["objective_median"] > 0 and e["rmse_truth_median"] > 0
+    # The designed inputs beat the baselines on the objective they minimise (each run pairs
+    # the same initial data), and the CSV holds one row per run and method.
+    obj = {m: out["methods"][m]["objective_median"] for m in ("sdp", "lp", "multisine", "random")}
+    assert obj["sdp"] < obj["multisine"] and obj["sdp"] < obj["random"]
+    with (tmp_path / "runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((r["run"], r["method"]) for r in rows) == sorted(
+        (str(run), m) for run in range(2) for m in ("sdp", "lp", "multisine", "random"))
     assert "sdp_vs_multisine" in out["tests"]
+    assert json.loads((tmp_path / "summary.json").read_text())["methods"].keys() == out["methods"].keys()
     for f in ("runs.csv", "summary.md", "summary.json", "inputs.png", "objective_box.png", "solve_time_box.png"):
         assert (tmp_path / f).exists()

@@ -19,7 +19,14 @@ def test_records_and_data_grow_consistently():
     assert [r.epoch for r in res.records] == [0, 1, 2, 3]
     assert [r.samples for r in res.records] == [40, 60, 80, 100]
     assert res.X.shape == (4, 101) and res.U.shape == (2, 100)
-    assert np.all(np.abs(res.U[:, 40:]) <= 1.0 + 1e-12)
+    # Limits on what the planner commanded, before fly() clips it to the plant's box: the
+    # applied inputs are then the plan itself (the plant clamped nothing).
+    u_prev = res.U[:, 39]
+    for plan in res.plans:
+        assert np.all(np.abs(plan.u) <= 1.0 + 1e-9)
+        assert np.all(np.abs(np.diff(np.vstack([u_prev, plan.u]), axis=0)) <= 0.6 + 1e-9)
+        u_prev = plan.u[-1]
+    np.testing.assert_array_equal(res.U[:, 40:], np.vstack([p.u for p in res.plans]).T)
     # The online statistics equal a batch (QR) fit of everything flown.
     from input_design_ros.identification import fit_least_squares
 
