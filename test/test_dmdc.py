@@ -63,6 +63,8 @@ def test_dmdc_bad_data():
     with pytest.raises(DataError, match="NaN"):
         dmdc(np.full((5, 11), np.nan), np.ones((1, 10)))
     rng = np.random.default_rng(2)
+    with pytest.raises(DataError, match="r must be at least 1, got 0"):
+        dmdc(rng.normal(size=(5, 40)), rng.normal(size=(1, 39)), r=0)
     with pytest.raises(DataError, match="too few"):
         dmdc(rng.normal(size=(50, 6)), rng.normal(size=(1, 5)))
 

@@ -52,15 +52,19 @@ def test_identify_returns_data_units_with_the_scaled_statistics_and_names():
     assert fit2.state_names == ("x0", "x1") and fit2.control_names == ("u0", "u1")
 
 
-@pytest.mark.parametrize("where, message", [
-    ("X", "X contains NaN/inf in q (first at sample 7"),
-    ("U", "U contains NaN/inf in throttle (first at sample 7"),
+@pytest.mark.parametrize("where, named, message", [
+    ("X", True, "X contains NaN/inf in q (first at sample 7"),
+    ("U", True, "U contains NaN/inf in throttle (first at sample 7"),
+    ("X", False, "X contains NaN/inf in x1 (first at sample 7"),
+    ("U", False, "U contains NaN/inf in u1 (first at sample 7"),
 ])
-def test_identify_names_the_signal_holding_a_nan(where, message):
+def test_identify_names_the_signal_holding_a_nan(where, named, message):
     X, U, _, _ = _data()
     (X if where == "X" else U)[1, 7] = np.nan
-    with pytest.raises(DataError, match=message.replace("(", r"\(")):
-        identify(X, U, state_names=STATES, control_names=CONTROLS)
+    names = dict(state_names=STATES, control_names=CONTROLS) if named else {}
+    with pytest.raises(DataError) as err:
+        identify(X, U, **names)
+    assert str(err.value).startswith(message)
 
 
 def test_summary_and_predict():
