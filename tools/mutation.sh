@@ -25,7 +25,7 @@ CORE=(identification.py dmdc.py design/baselines.py)
 # design/ is being rewritten; these join the run with --with-design once their tests settle.
 DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py)
 # The fast tests that guard the core: no ROS graph, no JSBSim, no CLI subprocesses.
-TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_session.py
+TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
        test/test_properties.py)
 DESIGN_TESTS=(test/test_design.py)
 
