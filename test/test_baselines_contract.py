@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
-from input_design_ros.design.baselines import delta_max_from_frequency, ramp_feasible
+from input_design_ros.design.baselines import delta_max_from_frequency, prbs, ramp_feasible, random_markov
 
 OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.5, 0.5])
 
@@ -89,3 +89,87 @@ def test_delta_max_periodic_case_is_the_exact_average_over_one_period():
     assert out.shape == (2, 2)
     np.testing.assert_allclose(out, [[1.0, 0.0], [2.0, 0.0]], atol=1e-12)
     assert isinstance(delta_max_from_frequency(1.0, 2.5, 0.1), float)
+
+
+# -- random Markov --------------------------------------------------------------------------
+WIDE = dict(u_prev=np.zeros(2), u_min=np.full(2, -100.0), u_max=np.full(2, 100.0))
+
+
+def test_random_markov_coin_is_fair_and_steps_are_exactly_delta():
+    """p_hold = 0: every step moves by exactly +-delta_max (here 2.0 > 1, so a step scaled by
+    1/delta would show) with a fair coin: the fraction of up-steps is 1/2 within 4 standard
+    errors of a binomial over all the draws."""
+    H = 400
+    u = random_markov(H, 2, np.full(2, 2.0), seed=3, p_hold=0.0, **WIDE)
+    steps = np.diff(np.vstack([np.zeros(2), u]), axis=0)
+    inside = np.abs(u).max(axis=1) < 98.0  # away from the bounds, where steps are partial
+    np.testing.assert_allclose(np.abs(steps[inside]), 2.0)
+    up = np.mean(steps[inside] > 0)
+    assert abs(up - 0.5) < 4 * np.sqrt(0.25 / steps[inside].size)
+
+
+# _slew_step computes sign(0) * inf = nan for an infinite slew limit and then discards it
+# (np.where picks the target): harmless, but numpy warns; reported to design/'s owner.
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
+def test_random_markov_hold_probability_edges_and_arguments():
+    held = random_markov(20, 2, np.full(2, 0.1), seed=0, p_hold=1.0, **{**WIDE, "u_prev": [0.3, -0.2]})
+    np.testing.assert_array_equal(held, np.tile([0.3, -0.2], (20, 1)))
+    random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold=0.0, **WIDE)
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold=1.5, **WIDE)
+    assert str(err.value) == "p_hold must be in [0, 1], got 1.5"
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold="often", **WIDE)
+    assert str(err.value) == "p_hold must be a real number, got 'often'"
+    # An infinite slew limit is fine in a bounded box, not in an unbounded one.
+    u = random_markov(50, 2, np.full(2, np.inf), seed=0, **WIDE)
+    assert np.isin(u, [-100.0, 0.0, 100.0]).all()
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, [np.inf, 0.1], np.zeros(2), [-np.inf, -1.0], [1.0, 1.0], 0)
+    assert str(err.value) == "delta_max must be finite for inputs whose box [u_min, u_max] is unbounded"
+    with pytest.warns(RuntimeWarning, match=r"^random_markov: u_prev is farther than delta_max"):
+        random_markov(5, 1, [0.1], [5.0], [-1.0], [1.0], 0)
+
+
+# -- PRBS -----------------------------------------------------------------------------------
+def _levels(u):
+    return sorted(set(np.round(u.ravel(), 12)))
+
+
+def test_prbs_levels_about_the_box_centre_and_given_amplitude():
+    # A box below zero: levels are its ends (centre -2, largest symmetric amplitude 1).
+    u = prbs(120, 1, 0.1, [10.0], [-2.0], [-3.0], [-1.0], seed=0, clock_steps=3)
+    assert _levels(u) == [-3.0, -1.0]
+    # A given amplitude is used, and capped by the box.
+    box = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+    u = prbs(120, 2, 0.1, [10.0, 10.0], seed=0, clock_steps=3, amplitude=[0.25, 5.0], **box)
+    assert _levels(u[3:, 0]) == [-0.25, 0.25] and _levels(u[3:, 1]) == [-1.0, 1.0]
+    for bad, message in ((-0.5, "amplitude must be >= 0, got [-0.5, -0.5]"),
+                         (np.inf, "amplitude must be finite, got [inf, inf]")):
+        with pytest.raises(ValueError) as err:
+            prbs(20, 2, 0.1, [1.0, 1.0], seed=0, amplitude=bad, **box)
+        assert str(err.value) == message
+
+
+def test_prbs_bit_period_sets_the_clock():
+    box = dict(u_prev=[-1.0], u_min=[-1.0], u_max=[1.0])
+    by_period = prbs(90, 1, 0.1, [10.0], seed=4, bit_period=0.5, nbits=4, **box)
+    by_clock = prbs(90, 1, 0.1, [10.0], seed=4, clock_steps=5, nbits=4, **box)
+    np.testing.assert_array_equal(by_period, by_clock)
+    # Every level is held for a multiple of 5 samples.
+    changes = np.flatnonzero(np.diff(by_clock[:, 0]))
+    assert changes.size and np.all((changes + 1) % 5 == 0)
+    # A bit shorter than a sample still clocks once per sample.
+    np.testing.assert_array_equal(prbs(30, 1, 0.1, [10.0], seed=4, bit_period=0.01, nbits=4, **box),
+                                  prbs(30, 1, 0.1, [10.0], seed=4, clock_steps=1, nbits=4, **box))
+    for kw, message in (
+        (dict(clock_steps=2, bit_period=0.2), "give clock_steps or bit_period, not both"),
+        (dict(bit_period=0.0), "bit_period must be > 0, got 0.0"),
+        (dict(clock_steps=0), "clock_steps must be >= 1, got 0"),
+    ):
+        with pytest.raises(ValueError) as err:
+            prbs(30, 1, 0.1, [10.0], seed=4, **kw, **box)
+        assert str(err.value) == message
+    with pytest.raises(ValueError) as err:
+        prbs(30, 1, 0.0, [10.0], seed=4, **box)
+    assert str(err.value) == "dt must be > 0, got 0.0"
