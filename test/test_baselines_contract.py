@@ -173,3 +173,28 @@ def test_prbs_bit_period_sets_the_clock():
     with pytest.raises(ValueError) as err:
         prbs(30, 1, 0.0, [10.0], seed=4, **box)
     assert str(err.value) == "dt must be > 0, got 0.0"
+
+
+def test_prbs_default_clock_and_register_length():
+    """Default clock: ramp steps ceil(2 a / delta) + 1 over the inputs that can move; default
+    register: the longest m-sequence with one whole period N clock <= H (at least 2 bits)."""
+    box = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+
+    def same(H, d, **explicit):
+        np.testing.assert_array_equal(prbs(H, 2, 0.1, d, seed=2, **box),
+                                      prbs(H, 2, 0.1, d, seed=2, **explicit, **box))
+
+    same(100, [0.7, 0.7], clock_steps=4, nbits=4)    # ceil(2 / 0.7) + 1 = 4; 15 * 4 <= 100 < 31 * 4
+    same(124, [0.7, 0.7], clock_steps=4, nbits=5)    # 31 * 4 = 124 fits exactly
+    same(100, [10.0, 10.0], clock_steps=2, nbits=5)  # ceil(0.2) + 1 = 2; 31 * 2 <= 100 < 63 * 2
+    same(100, [0.0, 0.7], clock_steps=4, nbits=4)    # an input that cannot move does not count
+    same(100, [0.0, 0.3], clock_steps=8, nbits=3)    # ceil(6.67) + 1 = 8; 7 * 8 <= 100 < 15 * 8
+    same(5, [0.7, 0.7], clock_steps=4, nbits=2)      # too short for one period: the minimum
+    # A zero amplitude (box [0, 1] about 0) needs no ramp: the other input sets the clock.
+    u = prbs(100, 2, 0.1, [0.7, 0.7], [0.0, 0.0], [0.0, -1.0], [1.0, 1.0], seed=2)
+    np.testing.assert_array_equal(u[:, 0], 0.0)
+    np.testing.assert_array_equal(u, prbs(100, 2, 0.1, [0.7, 0.7], [0.0, 0.0], [0.0, -1.0], [1.0, 1.0],
+                                          seed=2, clock_steps=4, nbits=4))
+    with pytest.raises(ValueError) as err:
+        prbs(100, 2, 0.1, [0.7, 0.7], seed=2, nbits=33, **box)
+    assert str(err.value) == "nbits must be <= 32, got 33"
