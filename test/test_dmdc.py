@@ -140,3 +140,103 @@ def test_truncation_matches_truncated_svd_reference(p, r):
     np.testing.assert_allclose(model.gamma, sigma2 * np.linalg.inv(Zr @ Zr.T), rtol=1e-6)
     all_sv = np.linalg.svd(np.vstack([Xp, U]), compute_uv=False)
     assert model.energy_z == pytest.approx(np.sum(St**2) / np.sum(all_sv**2))
+
+
+def _full_space(model):
+    P = model.basis
+    return P @ model.A @ P.T, P @ model.B
+
+
+def test_explicit_next_states_and_scale_invariance():
+    rng = np.random.default_rng(11)
+    X, U = _noisy_system(rng)
+    ref = dmdc(X, U, p=7, r=5)
+    pairs = dmdc(X[:, :-1], U, p=7, r=5, Xnext=X[:, 1:])
+    for a, b in zip(_full_space(ref), _full_space(pairs)):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    assert pairs.samples == ref.samples == 300
+    # Tiny data (all singular values below 1) are data, not zeros: the same linear model.
+    small = dmdc(1e-4 * X, 1e-4 * U, p=7, r=5)
+    for a, b in zip(_full_space(ref), _full_space(small)):
+        np.testing.assert_allclose(a, b, atol=1e-7)
+    assert small.sigma2 == pytest.approx(1e-8 * ref.sigma2, rel=1e-6)
+
+
+def test_energy_picks_the_smallest_ranks_capturing_the_fraction():
+    rng = np.random.default_rng(12)
+    X, U = _noisy_system(rng)
+    n, m = X.shape[0], U.shape[0]
+    sz = np.linalg.svd(np.vstack([X[:, :-1], U]), compute_uv=False)
+    sx = np.linalg.svd(X[:, 1:], compute_uv=False)
+    for energy in (0.5, 0.9, 0.99, 1.0):
+        model = dmdc(X, U, energy=energy)
+        r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= energy - 1e-12)) + 1
+        p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= energy - 1e-12)) + 1
+        p = max(p, min(r + m, n + m))  # Z keeps at least the r + m reduced regressors
+        assert (model.r, model.p) == (r, p), energy
+        assert model.energy_x == pytest.approx(np.sum(sx[:r] ** 2) / np.sum(sx**2), rel=1e-9)
+        assert model.energy_x >= energy - 1e-12
+        A_ref, B_ref, _, _ = _svd_reference(X, U, p, r)
+        np.testing.assert_allclose(_full_space(model)[0], A_ref, atol=1e-7)
+    for bad in (0.0, 1.5):
+        with pytest.raises(DataError, match=rf"energy threshold must be in \(0, 1\], got {bad}"):
+            dmdc(X, U, energy=bad)
+
+
+def test_energy_on_rank_deficient_data_stays_finite():
+    """A state that never moves gives a zero singular value, which the Gram matrix returns as
+    a tiny negative eigenvalue: it must count as zero energy, not as NaN."""
+    rng = np.random.default_rng(13)
+    X, U = _noisy_system(rng, n=4, m=1)
+    X[3] = 0.0
+    model = dmdc(X, U, energy=0.999)
+    assert np.isfinite(model.A).all() and np.isfinite(model.sv_z).all() and np.isfinite(model.sv_x).all()
+    assert model.r <= 3 and 0.999 <= model.energy_x <= 1.0
+
+
+def test_reduced_stats_are_the_projected_data():
+    rng = np.random.default_rng(14)
+    X, U = _noisy_system(rng)
+    model = dmdc(X, U, r=5, p=10)
+    stats = model.reduced_stats(X, U)
+    P = model.basis
+    Z = np.vstack([P.T @ X[:, :-1], U])
+    Xn = P.T @ X[:, 1:]
+    np.testing.assert_allclose(stats.ZZ, Z @ Z.T, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(stats.XnZ, Xn @ Z.T, rtol=1e-10, atol=1e-10)
+    assert (stats.n, stats.m, stats.count) == (5, 2, 300)
+    # Untruncated (r = n, p = n + m), the reduced coordinates are a rotation and the reduced
+    # least-squares fit is the DMDc model itself.
+    model = dmdc(X, U)
+    fit = model.reduced_stats(X, U).fit()
+    np.testing.assert_allclose(fit.A, model.A, atol=1e-8)
+    np.testing.assert_allclose(fit.B, model.B, atol=1e-8)
+    assert fit.sigma2 == pytest.approx(model.sigma2, rel=1e-8)
+    np.testing.assert_allclose(fit.gamma, model.gamma, rtol=1e-6)
+
+
+def test_dmdc_argument_errors_name_the_problem():
+    rng = np.random.default_rng(15)
+    X, U = _noisy_system(rng, n=4, m=1, k=30)
+    for kw, message in (
+        (dict(p=0), "p must be at least 1, got 0"),
+        (dict(p=2, r=3), "r = 3 exceeds p = 2: the output space cannot be richer than Z"),
+    ):
+        with pytest.raises(DataError) as err:
+            dmdc(X, U, **kw)
+        assert str(err.value) == message
+    # k = r + m leaves no degrees of freedom; one more sample does.
+    with pytest.raises(DataError) as err:
+        dmdc(X[:, :5], U[:, :4], r=3, p=4)
+    assert str(err.value) == "too few samples: 4 for r + m = 4 reduced regressors"
+    dmdc(X[:, :6], U[:, :5], r=3, p=4)
+    for where, message in (("X", "X contains NaN/inf"), ("Xn", "X' contains NaN/inf"),
+                           ("U", "U contains NaN/inf")):
+        Xp, Xn, Ub = X[:, :-1].copy(), X[:, 1:].copy(), U.copy()
+        {"X": Xp, "Xn": Xn, "U": Ub}[where][0, 3] = np.nan
+        with pytest.raises(DataError) as err:
+            dmdc(Xp, Ub, Xnext=Xn)
+        assert str(err.value).startswith(message)
+    with pytest.raises(DataError) as err:
+        dmdc(np.zeros((4, 31)), np.zeros((1, 30)))
+    assert str(err.value) == "all snapshots are zero"
