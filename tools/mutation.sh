@@ -4,6 +4,8 @@
 #   tools/mutation.sh                     identification.py, dmdc.py, design/baselines.py
 #   tools/mutation.sh --with-design       ... and design/ccp.py, problem.py, planner.py, solvers.py
 #   tools/mutation.sh FILE.py ...         only these files (paths under input_design_ros/)
+#   tools/mutation.sh --only GLOB ...     only the mutants whose names match (fnmatch; repeatable),
+#                                         e.g. --only 'input_design_ros.dmdc.*'
 #
 # Environment: MUTATION_DIR (scratch copy of the tree, default /tmp/input-design-mutation),
 # MUTATION_JOBS (parallel workers, default 1: the machine is shared), MUTATION_TIMEOUT (s, whole
@@ -30,14 +32,17 @@ TESTS=(test/test_identification.py test/test_identification_contract.py test/tes
 DESIGN_TESTS=(test/test_design.py)
 
 files=()
-if [[ $# -eq 0 ]]; then files=("${CORE[@]}"); fi
-for a in "$@"; do
-  case "$a" in
+only=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
     --with-design) files+=("${CORE[@]}" "${DESIGN[@]}"); TESTS+=("${DESIGN_TESTS[@]}") ;;
-    -h|--help) sed -n 2,17p "$0"; exit 0 ;;
-    *) files+=("$a") ;;
+    --only) only+=("$2"); shift ;;
+    -h|--help) sed -n 2,19p "$0"; exit 0 ;;
+    *) files+=("$1") ;;
   esac
+  shift
 done
+if [[ ${#files[@]} -eq 0 ]]; then files=("${CORE[@]}"); fi
 sel=()
 for t in "${TESTS[@]}"; do
   if [[ -e "$ROOT/$t" ]]; then sel+=("$t"); else echo "note: $t not in this tree, not used" >&2; fi
@@ -71,7 +76,7 @@ cd "$WORK"
 export AMENT_PREFIX_PATH="$VENV" RMW_IMPLEMENTATION=rmw_fastrtps_cpp OMP_NUM_THREADS=1 \
   OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 status=0
-nice -n 19 timeout "$LIMIT" "$VENV/bin/mutmut" run --max-children "$JOBS" >"$WORK/run.log" 2>&1 || status=$?
+nice -n 19 timeout "$LIMIT" "$VENV/bin/mutmut" run --max-children "$JOBS" "${only[@]}" >"$WORK/run.log" 2>&1 || status=$?
 "$VENV/bin/mutmut" results --all true >"$WORK/results.txt" 2>&1 || true
 grep -E ': (survived|no tests|timeout|suspicious)' "$WORK/results.txt" >"$WORK/survivors.txt" || true
 "$VENV/bin/python" - "$WORK/results.txt" <<'PY'
@@ -84,10 +89,12 @@ for line in open(sys.argv[1]):
         continue
     counts[verdict] += 1
     per_file[name.split(".x")[0].split("ǁ")[0]][verdict] += 1
-total = sum(counts.values())
+# Not checked: outside --only, or the run hit its time limit.  A timeout counts as killed
+# (the mutant made the tests hang, which a real run would notice).
+total = sum(n for v, n in counts.items() if v != "not checked")
 killed = counts["killed"] + counts["timeout"]
-print(json.dumps({"mutants": total, "killed": counts["killed"], "timeout": counts["timeout"],
-                  "survived": counts["survived"], "no_tests": counts["no tests"],
+print(json.dumps({"checked": total, "not_checked": counts["not checked"], "killed": counts["killed"],
+                  "timeout": counts["timeout"], "survived": counts["survived"], "no_tests": counts["no tests"],
                   "score": round(killed / total, 4) if total else None,
                   "per_module": {k: dict(v) for k, v in sorted(per_file.items())}}, indent=1))
 PY
