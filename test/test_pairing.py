@@ -134,6 +134,8 @@ def test_a_time_jump_back_starts_a_new_stream():
 
 def test_select_picks_named_values_in_the_configured_order():
     np.testing.assert_array_equal(select(["b", "a", "c"], [2.0, 1.0, 3.0], ["a", "b"]), [1.0, 2.0])
+    # The configured order, not the message's and not sorted (["a", "b"] alone cannot tell).
+    np.testing.assert_array_equal(select(["b", "a", "c"], [2.0, 1.0, 3.0], ["c", "a"]), [3.0, 1.0])
     with pytest.raises(SignalMismatch, match="missing z"):
         select(["a", "b"], [1.0, 2.0], ["a", "z"])
     with pytest.raises(SignalMismatch, match="twice"):
