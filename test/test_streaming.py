@@ -155,7 +155,9 @@ def test_a_solver_that_raises_gives_a_held_input():
     rec = loop.streamer.records[0]
     assert rec.status == "solver_error" and "boom" in rec.message and not rec.feasible
     held = np.array(loop.applied[INITIAL:INITIAL + H])
-    assert np.all(held == held[0])
+    # Held at the input applied over the sample before the plan (not zeros, not trim).
+    np.testing.assert_array_equal(held, np.tile(loop.applied[INITIAL - 1], (H, 1)))
+    assert np.abs(held[0]).max() > 0
     assert loop.gate.counts["outside_limits"] == 0
 
 
@@ -172,6 +174,76 @@ def test_disable_releases_and_enable_rearms():
         loop.step(k)
     assert loop.replies[-1].kind == COMMAND
     assert loop.gate.counts["watchdog_takeovers"] == 0  # releases are not takeovers
+
+
+class CorruptLoop(Loop):
+    """A planner whose plans break every limit (+-3 against a box of +-1, slew 0.4): the
+    streamer's own limiter must keep what it sends within limits from the applied input."""
+
+    def _solve(self, request):
+        plan = self.session.plan(self.streamer.method, self.ps, request.x0, request.u_prev,
+                                 request.warm_start, snapshot=request.snapshot)
+        plan.u = 3.0 * np.where(np.arange(H)[:, None] % 2 == 0, 1.0, -1.0) * np.ones((H, 2))
+        return self.streamer.on_solved(request, plan)
+
+
+def test_the_streamer_limits_a_plan_that_breaks_its_limits_against_the_applied_input():
+    loop = CorruptLoop(lockstep=True).run(INITIAL + 2 * H)
+    assert loop.streamer.counts["limited"] >= 2 * H - 1
+    lo, hi = loop.ps.input_box()
+    for k in range(INITIAL, len(loop.applied)):
+        assert limits.within(loop.applied[k], loop.applied[k - 1], lo, hi, loop.ps.delta_max), k
+    # The first command after the stabiliser is limited from the stabiliser's input, so the
+    # gate never had to step in.
+    assert loop.sources[INITIAL - 1] == cg.STABILISER and loop.sources[INITIAL] == cg.COMMANDED
+    assert loop.gate.counts["outside_limits"] == 0
+
+
+class SlowSecondLoop(Loop):
+    """The first plan comes back at once, every later one ``slow`` samples after launch."""
+
+    def __init__(self, slow, **kw):
+        super().__init__(lockstep=False, **kw)
+        self.slow = slow
+
+    @property
+    def solve_delay(self):
+        return 0 if not self.queue or self.queue[0].epoch == 0 else self.slow
+
+    @solve_delay.setter
+    def solve_delay(self, value):
+        pass
+
+
+def test_a_next_plan_later_than_max_hold_releases_after_the_epoch():
+    """Plan 1 is launched when plan 0 starts and is H + 10 samples late: at plan 0's end the
+    streamer holds its last input for max_hold (5 samples), then releases to the vehicle."""
+    loop = SlowSecondLoop(slow=H + 10, max_hold_s=0.5).run(INITIAL + 2 * H)
+    first = loop.streamer.records[0]
+    end = first.start_stamp_ns // loop.ns + H
+    kinds = [r.kind for r in loop.replies[end:end + 7]]
+    assert kinds[:5] == [COMMAND] * 5 and RELEASE in kinds[5:], kinds
+    held = np.array([r.u for r in loop.replies[end:end + 5]])
+    np.testing.assert_array_equal(held, np.tile(first.plan.u[-1], (5, 1)))
+    assert loop.streamer.counts["abandoned"] >= 1
+
+
+def test_an_answer_to_an_abandoned_request_is_ignored():
+    loop = Loop(lockstep=False, solve_delay=10**6)  # nothing is solved on its own
+    loop.run(INITIAL + 2)
+    old = loop.queue.pop(0)
+    loop.streamer.replan()
+    loop.step(INITIAL + 2)  # re-arms: a new request
+    new = loop.queue.pop(0)
+    assert new.id != old.id
+    stale = loop.session.plan(loop.streamer.method, loop.ps, old.x0, old.u_prev, snapshot=old.snapshot)
+    assert loop.streamer.on_solved(old, stale) is None
+    loop.step(INITIAL + 3)
+    assert loop.streamer.records == []  # the stale plan did not start
+    fresh = loop.session.plan(loop.streamer.method, loop.ps, new.x0, new.u_prev, snapshot=new.snapshot)
+    loop.streamer.on_solved(new, fresh)
+    loop.step(INITIAL + 4)
+    assert len(loop.streamer.records) == 1 and loop.streamer.records[0].plan is fresh
 
 
 # -- the gate on its own ------------------------------------------------------------------------
