@@ -500,6 +500,23 @@ def test_uncompressed_and_out_of_order_times(tmp_path):
         assert {ci.compression for ci in make_reader(stream).get_summary().chunk_indexes} == {""}
 
 
+def test_out_of_order_times_within_one_chunk_come_back_sorted(tmp_path):
+    """One chunk (default size) holding messages written out of log-time order: the reader
+    sorts them (across chunks the merge does it; within a chunk only the sort does)."""
+    times = [int(t) for t in np.random.default_rng(8).permutation(50)]
+    datas = [exact_cdr(String(data=f"{i}")) for i in range(50)]
+    with BagWriter(tmp_path / "one") as bag:
+        bag.add_topic("/a", "std_msgs/msg/String", [])
+        for t, d in zip(times, datas):
+            bag.write("/a", d, t)
+    with open(tmp_path / "one" / "one_0.mcap", "rb") as stream:
+        assert len(make_reader(stream).get_summary().chunk_indexes) == 1
+    with BagReader(tmp_path / "one") as bag:
+        got = list(bag.messages())
+    assert [m.log_time_ns for m in got] == list(range(50))
+    assert [m.data for m in got] == [datas[times.index(t)] for t in range(50)]
+
+
 def _fill_disk_after(monkeypatch, limit: int) -> None:
     """Let the file wrapper's write(2) calls put `limit` bytes in total, then fail with ENOSPC,
     a partial write first, as a full disk does."""

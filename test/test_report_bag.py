@@ -38,8 +38,12 @@ TYPES = {
 
 
 def fly(path: Path, seconds: float = 20.0, initial_s: float = 6.0, horizon: int = 30, noise: float = 0.01,
-        planner: bool = True, state: bool = True, with_plant_info: bool = True, seed: int = 0, **writer) -> dict:
-    """Write the bag of one flight of the example plant; returns what went in (truth, X, U)."""
+        planner: bool = True, state: bool = True, with_plant_info: bool = True, seed: int = 0,
+        latency_s: float = 0.0, **writer) -> dict:
+    """Write the bag of one flight of the example plant; returns what went in (truth, X, U).
+    ``latency_s``: states and applied inputs are logged up to that much after their stamps
+    (uniform), as a recorder receiving them over a network would."""
+    jitter = np.random.default_rng(seed + 11)
     plant = example_plant(seed, noise_std=noise)
     rng = np.random.default_rng(seed + 7)
     info = plant_info(plant)
@@ -55,6 +59,8 @@ def fly(path: Path, seconds: float = 20.0, initial_s: float = 6.0, horizon: int 
             bag.add_topic(t, TYPES[t])
 
         def put(topic, msg, log_ns):
+            if topic in ("/" + M.STATE, "/" + M.APPLIED):
+                log_ns += int(jitter.uniform(0.0, latency_s) * 1e9)
             if topic in topics:
                 bag.write(topic, serialize_message(msg), log_ns)
 
@@ -197,6 +203,18 @@ def test_true_model_predicts_a_noise_free_flight(tmp_path):
         assert pr["multi_step_rms"][name] < 1e-7 * pr["range"][name]
     for name in FIGURES:
         assert Path(r["files"][name]).stat().st_size > 10_000
+
+
+def test_samples_pair_by_header_stamp_not_by_receive_time(tmp_path):
+    """Receive times jittered by up to 0.6 sample (beyond the pairing tolerance) must not
+    matter: samples are paired on the stamps the bridge put in the headers."""
+    made = fly(tmp_path / "bag", noise=0.0, latency_s=0.6 * DT)
+    A, B = made["truth"]
+    got = read_samples(tmp_path / "bag", {"min_samples": MIN_SAMPLES})
+    assert got.counts["samples"] == made["U"].shape[1]
+    assert got.stamps_ns == [k * DT_NS for k in range(made["X"].shape[1])]
+    est = got.session.estimate()
+    assert np.allclose(est.A, A, atol=1e-8) and np.allclose(est.B, B, atol=1e-8)
 
 
 def test_bag_without_states_is_refused(tmp_path):
