@@ -173,14 +173,36 @@ def test_online_block_checks():
         stats.add_block(np.ones((2, 6)), np.ones((1, 5)))
     U = np.ones((2, 5))
     U[1, 2] = np.nan
-    with pytest.raises(DataError, match=r"U contains NaN/inf in throttle"):
+    with pytest.raises(DataError, match=r"^U contains NaN/inf in throttle"):
         stats.add_block(np.ones((2, 6)), U)
     X = np.ones((2, 6))
     X[0, 5] = np.nan  # in X' only
-    with pytest.raises(DataError, match=r"X contains NaN/inf in row 0"):
+    with pytest.raises(DataError, match=r"^X contains NaN/inf in row 0"):
         stats.add_block(X, np.ones((2, 5)))
     assert stats.count == 0
     for lam in (0.0, -0.5, 1.5):
         with pytest.raises(ValueError, match="forgetting must be in"):
             SufficientStats(2, 2, forgetting=lam)
     SufficientStats(2, 2, forgetting=1.0)
+
+
+def test_merge_copy_and_explicit_pairs():
+    X, U, _, _ = _data(k=40)
+    stats = SufficientStats.from_data(X, U, state_names=STATES, control_names=CONTROLS)
+    copy = stats.copy()
+    assert copy.fit().state_names == STATES and copy.fit().control_names == CONTROLS
+    copy.add(X[:, 0], U[:, 0], X[:, 1])
+    assert stats.count == 40 and copy.count == 41  # a copy, not a view
+    pairs = SufficientStats.from_data(X[:, :-1], U, X[:, 1:])
+    np.testing.assert_allclose(pairs.XnZ, stats.XnZ)
+    shifted = SufficientStats.from_data(X[:, :-1], U, X[:, 1:] + 1.0)
+    assert not np.allclose(shifted.XnZ, stats.XnZ)  # the explicit next states are the ones used
+    with pytest.raises(DataError) as err:
+        stats.merge(SufficientStats(3, 2))
+    assert str(err.value) == "cannot merge n,m=3,2 into 2,2"
+
+
+def test_numerical_rank_honours_its_tolerance():
+    Z = np.array([[1.0, 0.0, 1.0, 2.0], [1.0, 1e-4, 1.0, 2.0]])
+    assert numerical_rank(Z @ Z.T) == 2
+    assert numerical_rank(Z @ Z.T, rtol=1e-3) == 1
