@@ -4,6 +4,7 @@ import re
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from input_design_ros.identification import (
     DataError,
@@ -24,6 +25,14 @@ def simulate(A, B, k, sigma, rng, u_std=1.0, x0=None):
     for t in range(k):
         X[:, t + 1] = A @ X[:, t] + B @ U[:, t] + V[:, t]
     return X, U
+
+
+@pytest.fixture(autouse=True)
+def one_blas_thread():
+    """Thousands of tiny fits: BLAS threads only contend (on a loaded 2-core machine they made
+    the Monte-Carlo tests ~50x slower)."""
+    with threadpool_limits(limits=1):
+        yield
 
 
 @pytest.fixture
@@ -68,7 +77,7 @@ def test_predicted_covariance_matches_monte_carlo(system):
     Z = np.vstack([X[:, :-1], U])
     k = Z.shape[1]
     theta = np.hstack([A, B])
-    draws = 2500
+    draws = 4000
     est = np.empty((draws, n, d))
     gammas = np.empty((draws, d, d))
     for i in range(draws):
