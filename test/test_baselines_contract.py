@@ -47,6 +47,8 @@ def test_ramp_feasible_far_outside_warning_names_itself():
 
 @pytest.mark.parametrize("args, message", [
     ((["x"], 1.0, 0.1), "amplitude and f_max must be real numbers or arrays"),
+    ((1.0, "fast", 0.1), "amplitude and f_max must be real numbers or arrays"),
+    ((1.0, 1.0, 0.0), "dt must be > 0, got 0.0"),
     ((np.nan, 1.0, 0.1), "amplitude contains NaN"),
     ((np.inf, 1.0, 0.1), "amplitude must be finite"),
     ((-1.0, 1.0, 0.1), "amplitude must be >= 0"),
@@ -64,6 +66,8 @@ def test_delta_max_nyquist_warning_names_the_frequency():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         delta_max_from_frequency(1.0, 4.99, 0.1)  # just below Nyquist (5 Hz): silent
+    with pytest.warns(RuntimeWarning, match=r"f_max \[5\.0\] Hz is at or above"):
+        delta_max_from_frequency(1.0, 5.0, 0.1)  # exactly at Nyquist
     with pytest.warns(RuntimeWarning) as rec:
         delta_max_from_frequency(1.0, np.array([1.0, 5.0, 6.0]), 0.1)
     msg = str(rec[0].message)
@@ -138,9 +142,15 @@ def _levels(u):
 
 
 def test_prbs_levels_about_the_box_centre_and_given_amplitude():
-    # A box below zero: levels are its ends (centre -2, largest symmetric amplitude 1).
+    # A box below zero: levels are its ends (centre -2, largest symmetric amplitude 1), and
+    # the default amplitude is exactly that 1 (bit 1 -> the upper level).
     u = prbs(120, 1, 0.1, [10.0], [-2.0], [-3.0], [-1.0], seed=0, clock_steps=3)
     assert _levels(u) == [-3.0, -1.0]
+    np.testing.assert_array_equal(u, prbs(120, 1, 0.1, [10.0], [-2.0], [-3.0], [-1.0], seed=0, clock_steps=3,
+                                          amplitude=[1.0]))
+    with pytest.raises(ValueError) as err:
+        prbs(20, 1, 0.1, [1.0], [0.0], [-np.inf], [np.inf], seed=0)
+    assert str(err.value) == "amplitude is required when the box [u_min, u_max] is unbounded"
     # A given amplitude is used, and capped by the box.
     box = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
     u = prbs(120, 2, 0.1, [10.0, 10.0], seed=0, clock_steps=3, amplitude=[0.25, 5.0], **box)
