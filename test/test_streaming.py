@@ -187,6 +187,10 @@ class CorruptLoop(Loop):
         return self.streamer.on_solved(request, plan)
 
 
+# The next plan is launched from the corrupt plan's last input (+-3, outside the box), so its
+# baseline starts warn that they ramp in: expected here (and noted: the streamer plans e+1
+# from plan e's last input as planned, not as limited).
+@pytest.mark.filterwarnings("ignore:.*u_prev is farther than delta_max outside:RuntimeWarning")
 def test_the_streamer_limits_a_plan_that_breaks_its_limits_against_the_applied_input():
     loop = CorruptLoop(lockstep=True).run(INITIAL + 2 * H)
     assert loop.streamer.counts["limited"] >= 2 * H - 1
