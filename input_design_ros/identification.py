@@ -114,9 +114,9 @@ def rank_report(
     rank = int(d - null.sum())
     if rank == d and not zero and not constant:
         return None
-    parts = [f"rank-deficient data: Z = [X; U] has rank {rank} of {d} over {samples} samples"]
+    parts = [f"rank-deficient data: Z = [X; U] has rank {rank} of {d} over {samples:g} samples"]
     if rank == d:
-        parts[0] = f"degenerate data over {samples} samples"
+        parts[0] = f"degenerate data over {samples:g} samples"
     if zero:
         parts.append("identically zero: " + ", ".join(zero))
     if constant:

@@ -206,3 +206,46 @@ def test_numerical_rank_honours_its_tolerance():
     Z = np.array([[1.0, 0.0, 1.0, 2.0], [1.0, 1e-4, 1.0, 2.0]])
     assert numerical_rank(Z @ Z.T) == 2
     assert numerical_rank(Z @ Z.T, rtol=1e-3) == 1
+
+
+def _three_two(k=50, seed=7):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(3, k + 1)), rng.normal(size=(2, k))
+
+
+@pytest.mark.parametrize("inputs, message", [
+    (lambda U: np.vstack([U[:1], 2 * U[:1]]),
+     "rank-deficient data: Z = [X; U] has rank 4 of 5 over 50 samples; linearly dependent: u0, u1; "
+     "excite every input with a varying signal"),
+    (lambda U: np.vstack([U[:1], np.zeros((1, U.shape[1]))]),
+     "rank-deficient data: Z = [X; U] has rank 4 of 5 over 50 samples; identically zero: u1; "
+     "excite every input with a varying signal"),
+    (lambda U: np.zeros_like(U),
+     "rank-deficient data: Z = [X; U] has rank 3 of 5 over 50 samples; identically zero: u0, u1; "
+     "excite every input with a varying signal"),
+    (lambda U: np.vstack([U[:1], np.full((1, U.shape[1]), 0.3)]),
+     "degenerate data over 50 samples; constant: u1 (= 0.3); excite every input with a varying signal"),
+])
+def test_rank_report_full_messages(inputs, message):
+    X, U = _three_two()
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, inputs(U))
+    assert str(err.value) == message
+    with pytest.raises(DataError) as err:
+        SufficientStats.from_data(X, inputs(U)).fit()
+    assert str(err.value) == message
+
+
+def test_snapshot_shape_and_count_messages():
+    X, U = _three_two(k=5)
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U)  # k = d = 5
+    assert str(err.value) == "too few samples: 5 for 5 regressors (n=3 states + m=2 inputs); need more than 5"
+    for Xb, Ub in ((X[0], U), (X, U[0])):
+        with pytest.raises(DataError) as err:
+            fit_least_squares(Xb, Ub)
+        assert str(err.value) == f"X and U must be 2-D (signals x samples); got X{Xb.shape}, U{Ub.shape}"
+    for Xn, Ub in ((X[:, 1:4], U), (X[:, 1:], U[:, :4])):
+        with pytest.raises(DataError) as err:
+            fit_least_squares(X[:, :-1], Ub, Xn)
+        assert str(err.value) == f"shapes disagree: X{X[:, :-1].shape}, U{Ub.shape}, X'{Xn.shape}"
