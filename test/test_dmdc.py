@@ -63,5 +63,180 @@ def test_dmdc_bad_data():
     with pytest.raises(DataError, match="NaN"):
         dmdc(np.full((5, 11), np.nan), np.ones((1, 10)))
     rng = np.random.default_rng(2)
+    with pytest.raises(DataError, match="r must be at least 1, got 0"):
+        dmdc(rng.normal(size=(5, 40)), rng.normal(size=(1, 39)), r=0)
     with pytest.raises(DataError, match="too few"):
         dmdc(rng.normal(size=(50, 6)), rng.normal(size=(1, 5)))
+
+
+def _svd_reference(X, U, p, r):
+    """Proctor et al. (2016), eqs. for DMDc with an unknown B, straight from two truncated SVDs:
+    Z = [X; U] ~ U_t S_t V_t^T (rank p), X' ~ U_h S_h V_h^T (rank r),
+    A~ = U_h^T X' V_t S_t^-1 U_t1^T U_h, B~ = U_h^T X' V_t S_t^-1 U_t2^T.
+    Returns the full-space operators U_h A~ U_h^T (n x n) and U_h B~ (n x m), which do not
+    depend on the signs of the singular vectors, and the kept singular values."""
+    Xp, Xn = X[:, :-1], X[:, 1:]
+    n = X.shape[0]
+    Ut, St, Vt = np.linalg.svd(np.vstack([Xp, U]), full_matrices=False)
+    Ut, St, Vt = Ut[:, :p], St[:p], Vt[:p].T
+    Uh, Sh, _ = np.linalg.svd(Xn, full_matrices=False)
+    Uh, Sh = Uh[:, :r], Sh[:r]
+    core = Uh.T @ Xn @ Vt / St
+    A = core @ Ut[:n].T @ Uh
+    B = core @ Ut[n:].T
+    return Uh @ A @ Uh.T, Uh @ B, St, Sh
+
+
+def _noisy_system(rng, n=8, m=2, k=300, sigma=0.05):
+    A = rng.normal(size=(n, n))
+    A *= 0.95 / np.max(np.abs(np.linalg.eigvals(A)))
+    B = rng.normal(size=(n, m))
+    X = np.zeros((n, k + 1))
+    U = rng.normal(size=(m, k))
+    for t in range(k):
+        X[:, t + 1] = A @ X[:, t] + B @ U[:, t] + sigma * rng.normal(size=n)
+    return X, U
+
+
+@pytest.mark.parametrize("p, r", [(10, 8), (9, 8), (8, 6), (7, 4), (5, 3), (3, 1)])
+def test_truncation_matches_truncated_svd_reference(p, r):
+    """The Gram-matrix path must give the textbook two-SVD model at every (p, r), and the
+    truncation must be real: the reduced operators have rank r and the fit error grows as p
+    and r shrink (n = 8, m = 2, so (10, 8) is the untruncated least-squares model)."""
+    rng = np.random.default_rng(10)
+    X, U = _noisy_system(rng)
+    n, m = X.shape[0], U.shape[0]
+    model = dmdc(X, U, p=p, r=r)
+    A_ref, B_ref, St, Sh = _svd_reference(X, U, p, r)
+    assert (model.p, model.r) == (p, r)
+    assert model.A.shape == (r, r) and model.B.shape == (r, m) and model.basis.shape == (n, r)
+    np.testing.assert_allclose(model.sv_z, St, rtol=1e-8)
+    np.testing.assert_allclose(model.sv_x, Sh, rtol=1e-8)
+    P = model.basis
+    np.testing.assert_allclose(P.T @ P, np.eye(r), atol=1e-9)
+    scale = np.max(np.abs(A_ref))
+    np.testing.assert_allclose(P @ model.A @ P.T, A_ref, atol=1e-7 * scale)
+    np.testing.assert_allclose(P @ model.B, B_ref, atol=1e-7 * np.max(np.abs(B_ref)))
+    # Theta = [A B] in full space lives in the r POD modes of X': rank r, not n.
+    theta = np.hstack([P @ model.A @ P.T, P @ model.B])
+    assert np.linalg.matrix_rank(theta, tol=1e-9 * scale) == r
+    # One-step prediction error over the data equals the reference model's.
+    Xp, Xn = X[:, :-1], X[:, 1:]
+    err = np.linalg.norm(Xn - P @ (model.A @ (P.T @ Xp) + model.B @ U))
+    err_ref = np.linalg.norm(Xn - A_ref @ Xp - B_ref @ U)
+    assert err == pytest.approx(err_ref, rel=1e-8)
+    full = dmdc(X, U)
+    err_full = np.linalg.norm(Xn - full.basis @ (full.A @ (full.basis.T @ Xp) + full.B @ U))
+    if (p, r) == (n + m, n):
+        assert err == pytest.approx(err_full, rel=1e-9)
+    else:
+        assert err > err_full * (1 + 1e-3)
+    # Reduced noise statistics from the reduced regressors Z~ = [U_h^T X; U] and the reduced
+    # residual, per reduced state over k - r - m degrees of freedom.
+    Zr = np.vstack([P.T @ Xp, U])
+    res = P.T @ Xn - model.A @ (P.T @ Xp) - model.B @ U
+    sigma2 = np.sum(res**2) / (r * (Xp.shape[1] - r - m))
+    assert model.sigma2 == pytest.approx(sigma2, rel=1e-8)
+    np.testing.assert_allclose(model.gamma, sigma2 * np.linalg.inv(Zr @ Zr.T), rtol=1e-6)
+    all_sv = np.linalg.svd(np.vstack([Xp, U]), compute_uv=False)
+    assert model.energy_z == pytest.approx(np.sum(St**2) / np.sum(all_sv**2))
+
+
+def _full_space(model):
+    P = model.basis
+    return P @ model.A @ P.T, P @ model.B
+
+
+def test_explicit_next_states_and_scale_invariance():
+    rng = np.random.default_rng(11)
+    X, U = _noisy_system(rng)
+    ref = dmdc(X, U, p=7, r=5)
+    pairs = dmdc(X[:, :-1], U, p=7, r=5, Xnext=X[:, 1:])
+    for a, b in zip(_full_space(ref), _full_space(pairs)):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    assert pairs.samples == ref.samples == 300
+    # Tiny data (all singular values below 1) are data, not zeros: the same linear model.
+    small = dmdc(1e-4 * X, 1e-4 * U, p=7, r=5)
+    for a, b in zip(_full_space(ref), _full_space(small)):
+        np.testing.assert_allclose(a, b, atol=1e-7)
+    assert small.sigma2 == pytest.approx(1e-8 * ref.sigma2, rel=1e-6)
+
+
+def test_energy_picks_the_smallest_ranks_capturing_the_fraction():
+    rng = np.random.default_rng(12)
+    X, U = _noisy_system(rng)
+    n, m = X.shape[0], U.shape[0]
+    sz = np.linalg.svd(np.vstack([X[:, :-1], U]), compute_uv=False)
+    sx = np.linalg.svd(X[:, 1:], compute_uv=False)
+    for energy in (0.5, 0.9, 0.99, 1.0):
+        model = dmdc(X, U, energy=energy)
+        r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= energy - 1e-12)) + 1
+        p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= energy - 1e-12)) + 1
+        p = max(p, min(r + m, n + m))  # Z keeps at least the r + m reduced regressors
+        assert (model.r, model.p) == (r, p), energy
+        assert model.energy_x == pytest.approx(np.sum(sx[:r] ** 2) / np.sum(sx**2), rel=1e-9)
+        assert model.energy_x >= energy - 1e-12
+        A_ref, B_ref, _, _ = _svd_reference(X, U, p, r)
+        np.testing.assert_allclose(_full_space(model)[0], A_ref, atol=1e-7)
+    for bad in (0.0, 1.5):
+        with pytest.raises(DataError, match=rf"energy threshold must be in \(0, 1\], got {bad}"):
+            dmdc(X, U, energy=bad)
+
+
+def test_energy_on_rank_deficient_data_stays_finite():
+    """A state that never moves gives a zero singular value, which the Gram matrix returns as
+    a tiny negative eigenvalue: it must count as zero energy, not as NaN."""
+    rng = np.random.default_rng(13)
+    X, U = _noisy_system(rng, n=4, m=1)
+    X[3] = 0.0
+    model = dmdc(X, U, energy=0.999)
+    assert np.isfinite(model.A).all() and np.isfinite(model.sv_z).all() and np.isfinite(model.sv_x).all()
+    assert model.r <= 3 and 0.999 <= model.energy_x <= 1.0
+
+
+def test_reduced_stats_are_the_projected_data():
+    rng = np.random.default_rng(14)
+    X, U = _noisy_system(rng)
+    model = dmdc(X, U, r=5, p=10)
+    stats = model.reduced_stats(X, U)
+    P = model.basis
+    Z = np.vstack([P.T @ X[:, :-1], U])
+    Xn = P.T @ X[:, 1:]
+    np.testing.assert_allclose(stats.ZZ, Z @ Z.T, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(stats.XnZ, Xn @ Z.T, rtol=1e-10, atol=1e-10)
+    assert (stats.n, stats.m, stats.count) == (5, 2, 300)
+    # Untruncated (r = n, p = n + m), the reduced coordinates are a rotation and the reduced
+    # least-squares fit is the DMDc model itself.
+    model = dmdc(X, U)
+    fit = model.reduced_stats(X, U).fit()
+    np.testing.assert_allclose(fit.A, model.A, atol=1e-8)
+    np.testing.assert_allclose(fit.B, model.B, atol=1e-8)
+    assert fit.sigma2 == pytest.approx(model.sigma2, rel=1e-8)
+    np.testing.assert_allclose(fit.gamma, model.gamma, rtol=1e-6)
+
+
+def test_dmdc_argument_errors_name_the_problem():
+    rng = np.random.default_rng(15)
+    X, U = _noisy_system(rng, n=4, m=1, k=30)
+    for kw, message in (
+        (dict(p=0), "p must be at least 1, got 0"),
+        (dict(p=2, r=3), "r = 3 exceeds p = 2: the output space cannot be richer than Z"),
+    ):
+        with pytest.raises(DataError) as err:
+            dmdc(X, U, **kw)
+        assert str(err.value) == message
+    # k = r + m leaves no degrees of freedom; one more sample does.
+    with pytest.raises(DataError) as err:
+        dmdc(X[:, :5], U[:, :4], r=3, p=4)
+    assert str(err.value) == "too few samples: 4 for r + m = 4 reduced regressors"
+    dmdc(X[:, :6], U[:, :5], r=3, p=4)
+    for where, message in (("X", "X contains NaN/inf"), ("Xn", "X' contains NaN/inf"),
+                           ("U", "U contains NaN/inf")):
+        Xp, Xn, Ub = X[:, :-1].copy(), X[:, 1:].copy(), U.copy()
+        {"X": Xp, "Xn": Xn, "U": Ub}[where][0, 3] = np.nan
+        with pytest.raises(DataError) as err:
+            dmdc(Xp, Ub, Xnext=Xn)
+        assert str(err.value).startswith(message)
+    with pytest.raises(DataError) as err:
+        dmdc(np.zeros((4, 31)), np.zeros((1, 30)))
+    assert str(err.value) == "all snapshots are zero"

@@ -1,0 +1,211 @@
+"""What the baselines' public functions promise beyond feasibility, found unguarded by a
+mutation run: each bad argument gets its own message naming it, the Nyquist warning says
+which frequency and where the caller called from, and delta_max converges to the closed form
+on whichever path computes it."""
+
+import math
+import re
+import warnings
+
+import numpy as np
+import pytest
+
+from input_design_ros.design.baselines import delta_max_from_frequency, prbs, ramp_feasible, random_markov
+
+OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.5, 0.5])
+
+
+@pytest.mark.parametrize("u_raw, kw, message", [
+    ([["a", "b"]], {}, "u_raw must be a real array of shape (H, m)"),
+    (np.zeros(3), {}, "u_raw must have shape (H, m) with H, m >= 1, got (3,)"),
+    (np.zeros((0, 2)), {}, "u_raw must have shape (H, m) with H, m >= 1, got (0, 2)"),
+    (np.zeros((2, 0)), {}, "u_raw must have shape (H, m) with H, m >= 1, got (2, 0)"),
+    ([[0.0, np.inf]], {}, "u_raw must be finite (no NaN/inf)"),
+    (np.zeros((2, 2)), {"delta_max": [0.5, -0.1]}, "delta_max must be >= 0, got [0.5, -0.1]"),
+    (np.zeros((2, 2)), {"u_prev": [np.inf, 0.0]}, "u_prev must be finite, got [inf, 0.0]"),
+    (np.zeros((2, 2)), {"u_prev": [0.0]}, "u_prev must have shape (2,), got shape (1,)"),
+    (np.zeros((2, 2)), {"u_min": [0.5, -1.0], "u_max": [0.0, 1.0]},
+     "u_min must be <= u_max elementwise; violated at inputs [0] (u_min=[0.5], u_max=[0.0])"),
+])
+def test_ramp_feasible_rejects_each_bad_argument_by_name(u_raw, kw, message):
+    with pytest.raises(ValueError) as err:
+        ramp_feasible(u_raw, **{**OK, **kw})
+    assert str(err.value) == message
+
+
+def test_ramp_feasible_far_outside_warning_names_itself():
+    with pytest.warns(RuntimeWarning) as rec:
+        out = ramp_feasible(np.zeros((4, 1)), [3.0], [-1.0], [1.0], [0.5])
+    np.testing.assert_allclose(out[:, 0], [2.5, 2.0, 1.5, 1.0])
+    w = rec[0]
+    assert str(w.message).startswith("ramp_feasible: u_prev is farther than delta_max outside")
+    assert "entering it after [4.0] steps" in str(w.message)
+    # Not asserted: which frame the warning is attributed to.  stacklevel=3 in _check_start
+    # names ramp_feasible's own line in baselines.py, one frame short of the caller (reported
+    # to design/'s owner; this file does not edit design/).
+
+
+@pytest.mark.parametrize("args, message", [
+    ((["x"], 1.0, 0.1), "amplitude and f_max must be real numbers or arrays"),
+    ((1.0, "fast", 0.1), "amplitude and f_max must be real numbers or arrays"),
+    ((1.0, 1.0, 0.0), "dt must be > 0, got 0.0"),
+    ((np.nan, 1.0, 0.1), "amplitude contains NaN"),
+    ((np.inf, 1.0, 0.1), "amplitude must be finite"),
+    ((-1.0, 1.0, 0.1), "amplitude must be >= 0"),
+    ((1.0, -1.0, 0.1), "f_max must be >= 0"),
+    ((1.0, np.inf, 0.1), "f_max must be finite"),
+    ((np.ones(2), np.ones(3), 0.1), "amplitude shape (2,) and f_max shape (3,) do not broadcast"),
+])
+def test_delta_max_rejects_each_bad_argument_by_name(args, message):
+    with pytest.raises(ValueError) as err:
+        delta_max_from_frequency(*args)
+    assert str(err.value) == message
+
+
+def test_delta_max_nyquist_warning_names_the_frequency():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        delta_max_from_frequency(1.0, 4.99, 0.1)  # just below Nyquist (5 Hz): silent
+    with pytest.warns(RuntimeWarning, match=r"f_max \[5\.0\] Hz is at or above"):
+        delta_max_from_frequency(1.0, 5.0, 0.1)  # exactly at Nyquist
+    with pytest.warns(RuntimeWarning) as rec:
+        delta_max_from_frequency(1.0, np.array([1.0, 5.0, 6.0]), 0.1)
+    msg = str(rec[0].message)
+    assert re.search(r"f_max \[5\.0, 6\.0\] Hz is at or above the Nyquist frequency 5 Hz", msg), msg
+    # Which frame the warning names (stacklevel) is not asserted: mutmut's trampoline adds a
+    # frame, so the check would fail under the mutation run (docs/mutation.md).
+
+
+@pytest.mark.parametrize("f, dt", [(math.sqrt(2.0), 0.1), (math.pi / 7, 0.05), (0.123456789, 0.01)])
+def test_delta_max_converges_to_the_long_run_mean_when_not_periodic(f, dt):
+    """f dt irrational: the sampled phases fill the circle and the mean |step| of a unit sine is
+    (4/pi)|sin(pi f dt)|.  The averaging window (whole periods, >= 20 000 steps) gets it to
+    ~1e-5 (docstring); a window of a fraction of a period would be off by percent."""
+    want = 4.0 / math.pi * abs(math.sin(math.pi * f * dt))
+    assert delta_max_from_frequency(2.0, f, dt) == pytest.approx(2.0 * want, rel=2e-5)
+
+
+def test_delta_max_periodic_case_is_the_exact_average_over_one_period():
+    # f dt = 1/4: the sampled unit sine is 0, 1, 0, -1, ... so every step is exactly 1.
+    assert delta_max_from_frequency(1.0, 2.5, 0.1) == pytest.approx(1.0, abs=1e-12)
+    # f dt = 1/6: steps sin(60 deg), sin(120)-sin(60) = 0, ... mean = (4 sin 60) / 6.
+    assert delta_max_from_frequency(1.0, 1.0 / 0.6, 0.1) == pytest.approx(4 * math.sin(math.pi / 3) / 6, abs=1e-12)
+    out = delta_max_from_frequency(np.array([[1.0], [2.0]]), np.array([2.5, 0.0]), 0.1)
+    assert out.shape == (2, 2)
+    np.testing.assert_allclose(out, [[1.0, 0.0], [2.0, 0.0]], atol=1e-12)
+    assert isinstance(delta_max_from_frequency(1.0, 2.5, 0.1), float)
+
+
+# -- random Markov --------------------------------------------------------------------------
+WIDE = dict(u_prev=np.zeros(2), u_min=np.full(2, -100.0), u_max=np.full(2, 100.0))
+
+
+def test_random_markov_coin_is_fair_and_steps_are_exactly_delta():
+    """p_hold = 0: every step moves by exactly +-delta_max (here 2.0 > 1, so a step scaled by
+    1/delta would show) with a fair coin: the fraction of up-steps is 1/2 within 4 standard
+    errors of a binomial over all the draws."""
+    H = 400
+    u = random_markov(H, 2, np.full(2, 2.0), seed=3, p_hold=0.0, **WIDE)
+    steps = np.diff(np.vstack([np.zeros(2), u]), axis=0)
+    inside = np.abs(u).max(axis=1) < 98.0  # away from the bounds, where steps are partial
+    np.testing.assert_allclose(np.abs(steps[inside]), 2.0)
+    up = np.mean(steps[inside] > 0)
+    assert abs(up - 0.5) < 4 * np.sqrt(0.25 / steps[inside].size)
+
+
+# _slew_step computes sign(0) * inf = nan for an infinite slew limit and then discards it
+# (np.where picks the target): harmless, but numpy warns; reported to design/'s owner.
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
+def test_random_markov_hold_probability_edges_and_arguments():
+    held = random_markov(20, 2, np.full(2, 0.1), seed=0, p_hold=1.0, **{**WIDE, "u_prev": [0.3, -0.2]})
+    np.testing.assert_array_equal(held, np.tile([0.3, -0.2], (20, 1)))
+    random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold=0.0, **WIDE)
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold=1.5, **WIDE)
+    assert str(err.value) == "p_hold must be in [0, 1], got 1.5"
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, np.full(2, 0.1), seed=0, p_hold="often", **WIDE)
+    assert str(err.value) == "p_hold must be a real number, got 'often'"
+    # An infinite slew limit is fine in a bounded box, not in an unbounded one.
+    u = random_markov(50, 2, np.full(2, np.inf), seed=0, **WIDE)
+    assert np.isin(u, [-100.0, 0.0, 100.0]).all()
+    with pytest.raises(ValueError) as err:
+        random_markov(5, 2, [np.inf, 0.1], np.zeros(2), [-np.inf, -1.0], [1.0, 1.0], 0)
+    assert str(err.value) == "delta_max must be finite for inputs whose box [u_min, u_max] is unbounded"
+    with pytest.warns(RuntimeWarning, match=r"^random_markov: u_prev is farther than delta_max"):
+        random_markov(5, 1, [0.1], [5.0], [-1.0], [1.0], 0)
+
+
+# -- PRBS -----------------------------------------------------------------------------------
+def _levels(u):
+    return sorted(set(np.round(u.ravel(), 12)))
+
+
+def test_prbs_levels_about_the_box_centre_and_given_amplitude():
+    # A box below zero: levels are its ends (centre -2, largest symmetric amplitude 1), and
+    # the default amplitude is exactly that 1 (bit 1 -> the upper level).
+    u = prbs(120, 1, 0.1, [10.0], [-2.0], [-3.0], [-1.0], seed=0, clock_steps=3)
+    assert _levels(u) == [-3.0, -1.0]
+    np.testing.assert_array_equal(u, prbs(120, 1, 0.1, [10.0], [-2.0], [-3.0], [-1.0], seed=0, clock_steps=3,
+                                          amplitude=[1.0]))
+    with pytest.raises(ValueError) as err:
+        prbs(20, 1, 0.1, [1.0], [0.0], [-np.inf], [np.inf], seed=0)
+    assert str(err.value) == "amplitude is required when the box [u_min, u_max] is unbounded"
+    # A given amplitude is used, and capped by the box.
+    box = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+    u = prbs(120, 2, 0.1, [10.0, 10.0], seed=0, clock_steps=3, amplitude=[0.25, 5.0], **box)
+    assert _levels(u[3:, 0]) == [-0.25, 0.25] and _levels(u[3:, 1]) == [-1.0, 1.0]
+    for bad, message in ((-0.5, "amplitude must be >= 0, got [-0.5, -0.5]"),
+                         (np.inf, "amplitude must be finite, got [inf, inf]")):
+        with pytest.raises(ValueError) as err:
+            prbs(20, 2, 0.1, [1.0, 1.0], seed=0, amplitude=bad, **box)
+        assert str(err.value) == message
+
+
+def test_prbs_bit_period_sets_the_clock():
+    box = dict(u_prev=[-1.0], u_min=[-1.0], u_max=[1.0])
+    by_period = prbs(90, 1, 0.1, [10.0], seed=4, bit_period=0.5, nbits=4, **box)
+    by_clock = prbs(90, 1, 0.1, [10.0], seed=4, clock_steps=5, nbits=4, **box)
+    np.testing.assert_array_equal(by_period, by_clock)
+    # Every level is held for a multiple of 5 samples.
+    changes = np.flatnonzero(np.diff(by_clock[:, 0]))
+    assert changes.size and np.all((changes + 1) % 5 == 0)
+    # A bit shorter than a sample still clocks once per sample.
+    np.testing.assert_array_equal(prbs(30, 1, 0.1, [10.0], seed=4, bit_period=0.01, nbits=4, **box),
+                                  prbs(30, 1, 0.1, [10.0], seed=4, clock_steps=1, nbits=4, **box))
+    for kw, message in (
+        (dict(clock_steps=2, bit_period=0.2), "give clock_steps or bit_period, not both"),
+        (dict(bit_period=0.0), "bit_period must be > 0, got 0.0"),
+        (dict(clock_steps=0), "clock_steps must be >= 1, got 0"),
+    ):
+        with pytest.raises(ValueError) as err:
+            prbs(30, 1, 0.1, [10.0], seed=4, **kw, **box)
+        assert str(err.value) == message
+    with pytest.raises(ValueError) as err:
+        prbs(30, 1, 0.0, [10.0], seed=4, **box)
+    assert str(err.value) == "dt must be > 0, got 0.0"
+
+
+def test_prbs_default_clock_and_register_length():
+    """Default clock: ramp steps ceil(2 a / delta) + 1 over the inputs that can move; default
+    register: the longest m-sequence with one whole period N clock <= H (at least 2 bits)."""
+    box = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+
+    def same(H, d, **explicit):
+        np.testing.assert_array_equal(prbs(H, 2, 0.1, d, seed=2, **box),
+                                      prbs(H, 2, 0.1, d, seed=2, **explicit, **box))
+
+    same(100, [0.7, 0.7], clock_steps=4, nbits=4)    # ceil(2 / 0.7) + 1 = 4; 15 * 4 <= 100 < 31 * 4
+    same(124, [0.7, 0.7], clock_steps=4, nbits=5)    # 31 * 4 = 124 fits exactly
+    same(100, [10.0, 10.0], clock_steps=2, nbits=5)  # ceil(0.2) + 1 = 2; 31 * 2 <= 100 < 63 * 2
+    same(100, [0.0, 0.7], clock_steps=4, nbits=4)    # an input that cannot move does not count
+    same(100, [0.0, 0.3], clock_steps=8, nbits=3)    # ceil(6.67) + 1 = 8; 7 * 8 <= 100 < 15 * 8
+    same(5, [0.7, 0.7], clock_steps=4, nbits=2)      # too short for one period: the minimum
+    # A zero amplitude (box [0, 1] about 0) needs no ramp: the other input sets the clock.
+    u = prbs(100, 2, 0.1, [0.7, 0.7], [0.0, 0.0], [0.0, -1.0], [1.0, 1.0], seed=2)
+    np.testing.assert_array_equal(u[:, 0], 0.0)
+    np.testing.assert_array_equal(u, prbs(100, 2, 0.1, [0.7, 0.7], [0.0, 0.0], [0.0, -1.0], [1.0, 1.0],
+                                          seed=2, clock_steps=4, nbits=4))
+    with pytest.raises(ValueError) as err:
+        prbs(100, 2, 0.1, [0.7, 0.7], seed=2, nbits=33, **box)
+    assert str(err.value) == "nbits must be <= 32, got 33"
