@@ -262,6 +262,13 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
     x_trim = _vector(params, "x_trim", n)
     x_min = _vector(params, "x_min", n, allow_inf=True)
     x_max = _vector(params, "x_max", n, allow_inf=True)
+    x_from_start = _get(params, "x_bounds") == "relative_to_last"
+    u_amplitude = _vector(params, "u_amplitude", m)
+    if u_amplitude is not None and np.any(u_amplitude < 0):
+        raise ConfigError(f"u_amplitude must be >= 0, got {params['u_amplitude']!r}")
+    if u_amplitude is not None and params.get("delta_max") is None and f_max is not None:
+        # the reference's rule on the amplitude the plan may use, not on the whole box
+        delta = np.atleast_1d(delta_max_from_frequency(u_amplitude, f_max, dt))
     if _get(params, "x_bounds") == "relative_to_trim":
         if x_trim is None:
             raise ConfigError("x_bounds: relative_to_trim needs x_trim (from the file or the vehicle)")
@@ -279,7 +286,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         ccp_max_iters=_get(params, "ccp_max_iters"), ccp_tol=_get(params, "ccp_tol"),
         sdp_init=_get(params, "sdp_init"), starts=tuple(_get(params, "starts")),
         f_min=_get(params, "f_min_hz"), f_max=f_max, seed=_get(params, "seed"),
-        x_envelope=_get(params, "x_envelope"),
+        x_envelope=_get(params, "x_envelope"), u_amplitude=u_amplitude, x_bounds_from_start=x_from_start,
     )
 
 

@@ -9,8 +9,9 @@ flown sample online and refits after each epoch; the planner node streams the sa
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -61,12 +62,14 @@ def truth_rmse(fit_scaled: LeastSquaresFit, scaling: Scaling, truth) -> float:
     return float(np.sqrt(np.mean(err**2)))
 
 
-def plant_session_settings(plant: Plant) -> SessionSettings:
-    """How the batch paths identify a simulated plant: deviations from its trim, nothing kept
-    beyond the statistics (the loop keeps the flown data itself)."""
+def plant_session_settings(plant: Plant, params: Mapping[str, Any] | None = None) -> SessionSettings:
+    """How the batch paths identify a simulated plant: deviations from its trim (or the
+    scenario's ``scaling.offset`` where it names one), nothing kept beyond the statistics (the
+    loop keeps the flown data itself)."""
+    offset = (params or {}).get("scaling.offset", "auto")
     return SessionSettings(tuple(plant.state_names), tuple(plant.control_names), plant.dt,
                            x_trim=np.asarray(plant.x_trim, float), u_trim=np.asarray(plant.u_trim, float),
-                           offset="trim", max_kept=0)
+                           offset="trim" if offset == "auto" else offset, max_kept=0)
 
 
 def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -90,16 +90,23 @@ class Scenario:
 
         seconds = float(self.params.get("initial_flight.seconds", default("initial_flight.seconds")))
         share = float(self.params.get("initial_flight.excitation", default("initial_flight.excitation")))
-        return fly_initial_data(plant, seconds, share, seed, controller=make_stabilizer(plant))
+        if self.params.get("initial_flight.autopilot", default("initial_flight.autopilot")) == "waypoints":
+            from .plants.autopilot import WaypointAutopilot
+
+            waypoints = int(self.params.get("initial_flight.waypoints", default("initial_flight.waypoints")))
+            controller = WaypointAutopilot.for_plant(plant, seconds, waypoints, seed)
+        else:
+            controller = make_stabilizer(plant)
+        return fly_initial_data(plant, seconds, share, seed, controller=controller)
 
 
 def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]) -> list[dict]:
     """One run of the single-plan comparison; a row per method."""
     rows = []
     plant = scenario.make_plant(seed)
-    truth = plant.truth()
+    truth = _truth(plant)
     settings = dataclasses.replace(scenario.settings(plant), seed=seed)
-    session_settings = plant_session_settings(plant)
+    session_settings = plant_session_settings(plant, scenario.params)
     reference = None
     for method in methods:
         X0, U0 = scenario.fly_initial(plant, seed)
@@ -128,6 +135,17 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
         row["u"] = Up.T.tolist()
         rows.append(row)
     return rows
+
+
+def _truth(plant):
+    """The plant's discrete truth, or None where it has none for its state vector (e.g. the
+    reference's F-16 states, with position and engine): truth RMSEs are then NaN."""
+    from .plants.jsbsim_truth import TruthError
+
+    try:
+        return plant.truth()
+    except TruthError:
+        return None
 
 
 def _score(X, U, session_settings, scaling, truth, sigma2_initial) -> dict:

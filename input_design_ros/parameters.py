@@ -72,8 +72,8 @@ PARAMETERS: tuple[Param, ...] = (
     _p("f_min_hz", DOUBLE, None, "lowest multisine frequency [Hz] (default 1 / horizon)", _PLAN, minimum=0.0),
     # -- identification (identifier, planner, the CLI and the bag path share one session)
     _p("scaling.offset", STRING, "auto", "identify deviations from: trim (x_trim/u_trim), mean (of the first "
-       "min_samples), none; auto = trim when x_trim is known, else none", _SIGNALS,
-       choices=("auto", "trim", "mean", "none")),
+       "min_samples), min (each signal's smallest: min-max scaled to [0, 1], the reference's), none; auto = trim "
+       "when x_trim is known, else none", _SIGNALS, choices=("auto", "trim", "mean", "min", "none")),
     _p("min_samples", INTEGER, 50, "pairs collected before the first fit; the scaling is frozen from them",
        (IDENTIFIER, PLANNER), minimum=1),
     _p("forgetting", DOUBLE, 1.0, "exponential forgetting per sample (1 = none)", (IDENTIFIER, PLANNER),
@@ -98,8 +98,11 @@ PARAMETERS: tuple[Param, ...] = (
        maximum=100_000),
     _p("x_min", DOUBLES, None, "state lower bounds, data units (.inf = none)", _PLAN),
     _p("x_max", DOUBLES, None, "state upper bounds, data units (.inf = none)", _PLAN),
-    _p("x_bounds", STRING, "absolute", "x_min/x_max absolute, or relative_to_trim (x_trim added)", _PLAN,
-       choices=("absolute", "relative_to_trim")),
+    _p("x_bounds", STRING, "absolute", "x_min/x_max absolute, relative_to_trim (x_trim added) or "
+       "relative_to_last (the plan's first state added)", _PLAN,
+       choices=("absolute", "relative_to_trim", "relative_to_last")),
+    _p("u_amplitude", DOUBLES, None, "each plan's inputs within +-this of the last applied input (narrowed to "
+       "stay symmetric inside u_min/u_max; slew scaled with it), data units; unset = u_min/u_max only", _PLAN),
     _p("x_envelope", DOUBLE, 0.0, "> 0: state bounds also within the range of the states the model was fitted "
        "on, scaled about its centre by this factor (1 = that range); 0 = off", _PLAN, minimum=0.0),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
@@ -141,6 +144,11 @@ PARAMETERS: tuple[Param, ...] = (
        minimum=0.0),
     _p("initial_flight.excitation", DOUBLE, 0.5, "its held random excitation, share of each input's limit",
        (BRIDGE, EXPERIMENT), minimum=0.0, maximum=1.0),
+    _p("initial_flight.autopilot", STRING, "stabilizer", "who flies it: stabilizer (LQR about trim) or waypoints "
+       "(heading and altitude changes over the same LQR, the reference's F-16 flight)", (EXPERIMENT,),
+       choices=("stabilizer", "waypoints")),
+    _p("initial_flight.waypoints", INTEGER, 14, "waypoints of the waypoints autopilot (legs of equal time)",
+       (EXPERIMENT,), minimum=1),
     _p("publish_odom", BOOL, True, "publish aircraft/odom (REP-103/105) for viewers", (BRIDGE,)),
     # -- recorder and replay
     _p("bag_path", STRING, "", "bag folder (recorder: must not exist; default runs/<date-time>/bag)",

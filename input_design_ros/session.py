@@ -12,8 +12,9 @@ epochs compare.  ``sigma2``, ``Gamma``, ``trace_gamma`` and ``rmse`` are in thos
 units; ``A`` and ``B`` are given in data units acting on deviations from the offsets.
 
 Offsets (``offset``): ``trim`` subtracts ``x_trim``/``u_trim`` (an aircraft about its trim),
-``mean`` the mean of the first samples, ``none`` nothing; ``auto`` is ``trim`` when ``x_trim``
-is known, else ``none``.
+``mean`` the mean of the first samples, ``min`` the smallest value of each signal (min-max
+scaling to [0, 1], as the paper's reference code), ``none`` nothing; ``auto`` is ``trim`` when
+``x_trim`` is known, else ``none``.
 
 Threads.  ``add`` and ``add_block`` may be called from one thread while another plans: a
 planner takes a :meth:`snapshot` (a consistent copy of the statistics and the fit, O(d^2))
@@ -41,8 +42,9 @@ from .identification import (
     numerical_rank,
     split_snapshots,
 )
+from .relative_bounds import about_start
 
-OFFSETS = ("auto", "trim", "mean", "none")
+OFFSETS = ("auto", "trim", "mean", "min", "none")
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,8 @@ class SessionSettings:
         states = np.hstack([X, Xn])
         if offset == "mean":
             xo, uo = X.mean(axis=1), U.mean(axis=1)
+        elif offset == "min":
+            xo, uo = states.min(axis=1), U.min(axis=1)
         elif offset == "trim":
             xo = np.asarray(self.x_trim, float)
             uo = np.zeros(self.m) if self.u_trim is None else np.asarray(self.u_trim, float)
@@ -326,9 +330,11 @@ class IdentificationSession:
              warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
         """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
         data units (see :func:`~input_design_ros.design.planner.plan_inputs`).  With
-        ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen."""
+        ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen; bounds
+        relative to the start (``u_amplitude``, ``x_bounds_from_start``) are resolved here."""
         snap = snapshot if snapshot is not None else self.snapshot()
         est = snap.estimate
+        settings = about_start(settings, x0, u_prev)
         if settings.x_envelope and snap.envelope is not None:
             settings = within_envelope(settings, *snap.envelope)
         return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,

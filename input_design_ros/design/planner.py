@@ -35,7 +35,10 @@ class PlanSettings:
     ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
     x_envelope: > 0 intersects the state bounds with the range of the states the model was fitted
     on, scaled about its centre by this factor (see :mod:`input_design_ros.envelope`; applied by
-    the session, which knows that range); 0 = off.
+    the session, which knows that range); 0 = off.  u_amplitude (m,): the reference's rule, inputs
+    within +-u_amplitude of the last applied one, and x_bounds_from_start: x_min/x_max relative
+    to the plan's first state (both applied by the session, see
+    :mod:`input_design_ros.relative_bounds`).
     """
 
     horizon_steps: int
@@ -60,6 +63,8 @@ class PlanSettings:
     f_max: float | None = None
     seed: int = 0
     x_envelope: float = 0.0
+    u_amplitude: np.ndarray | None = None
+    x_bounds_from_start: bool = False
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)

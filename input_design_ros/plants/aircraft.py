@@ -122,6 +122,12 @@ STATE_CATALOGUE: dict[str, StateSpec] = {
         StateSpec("u", "velocities/u-fps", FT, typical_deviation=5.0),
         StateSpec("v", "velocities/v-fps", FT, typical_deviation=2.0),
         StateSpec("w", "velocities/w-fps", FT, typical_deviation=2.0),
+        # The reference's F-16 state vector also has the position and the engine: they are
+        # here by name for that scenario; FGLinearization has no truth for them (its engine
+        # is quasi-steady), so a plant reporting them has no truth() - truth_of() a subset.
+        StateSpec("pn", "position/distance-from-start-lat-mt", 1.0, typical_deviation=100.0),
+        StateSpec("pe", "position/distance-from-start-lon-mt", 1.0, typical_deviation=100.0),
+        StateSpec("pow", "propulsion/engine/n2", 1.0, typical_deviation=5.0),
     )
 }
 

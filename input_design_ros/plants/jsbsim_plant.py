@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -309,6 +309,19 @@ class JSBSimPlant:
             self._truth_d = zoh(*self.truth_continuous(), self.dt)
         A, B = self._truth_d
         return A.copy(), B.copy()
+
+    def truth_of(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Discrete ``(A_d, B_d)`` of the reported states ``names`` alone (a subset the truth is
+        closed on, e.g. without position and engine), for the plant's inputs; as :meth:`truth`."""
+        if self.linearization is None:
+            raise TruthError("this plant was built with compute_truth=False; no truth available")
+        by_name = {s.name: s for s in self._r.states}
+        unknown = [n for n in names if n not in by_name]
+        if unknown:
+            raise TruthError(f"truth_of: {unknown} are not states of this plant ({', '.join(self.state_names)})")
+        A, B = map_linearization(self.linearization, [by_name[n] for n in names], self._r.controls,
+                                 self._r.truth_ignore)
+        return zoh(A, B, self.dt)
 
     # -- internals ------------------------------------------------------------------
     def _raw_state(self) -> np.ndarray:
