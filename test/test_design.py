@@ -167,6 +167,20 @@ def test_bounds_narrower_than_the_uncertainty_margin_are_reported():
     assert plan.status == "infeasible" and "margin" in plan.message
 
 
+def test_a_baseline_is_flown_as_designed_when_the_state_margin_leaves_no_room():
+    # A baseline does not use the model: bounds narrower than the planners' margin must not
+    # turn it into a hold (experiments then compared every method on the same hold).
+    fit, stats, scaling, X, U, settings, _ = random_case(8)
+    x0 = X[:, -1]
+    narrow = dataclasses.replace(settings, x_min=x0 - 1e-9, x_max=x0 + 1e-9)
+    for method in ("multisine", "random", "prbs"):
+        free = plan_inputs(method, fit, stats.ZZ, scaling, x0, U[:, -1], settings)
+        plan = plan_inputs(method, fit, stats.ZZ, scaling, x0, U[:, -1], narrow)
+        np.testing.assert_allclose(plan.u, free.u)
+        assert not plan.feasible and "cannot be kept" in plan.message
+        check_limits(plan, narrow, U[:, -1])
+
+
 def test_last_input_outside_the_box_ramps_in_at_the_slew_limit():
     fit, stats, scaling, X, U, settings, _ = random_case(9, state_bounds=False)
     lo, hi = settings.input_box()
@@ -206,12 +220,14 @@ def test_noise_free_data_still_plan():
 
 
 def test_ccp_rejects_nothing_silently():
-    """Unknown methods are a clear error; NaN states too (the caller logs and skips)."""
+    """Unknown methods are a clear error (a programming mistake); NaN states are data, so they
+    give the safe hold with status ``invalid`` and the reason, never an exception in a node."""
     fit, stats, scaling, X, U, settings, _ = random_case(1)
     with pytest.raises(ValueError, match="unknown method"):
         plan_inputs("newton", fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings)
-    with pytest.raises(ValueError, match="x0 must be finite"):
-        plan_inputs("lp", fit, stats.ZZ, scaling, np.full(fit.n, np.nan), U[:, -1], settings)
+    plan = plan_inputs("lp", fit, stats.ZZ, scaling, np.full(fit.n, np.nan), U[:, -1], settings)
+    assert plan.status == "invalid" and "x0 must be finite" in plan.message and not plan.feasible
+    check_limits(plan, settings, U[:, -1])
     spec = DesignSpec(5, -np.ones(fit.m), np.ones(fit.m), np.ones(fit.m))
     prob = DesignProblem(fit.A, fit.B, fit.sigma2, stats.ZZ, scaling.x(X[:, -1]),
                          scaling.u(U[:, -1]), spec)
