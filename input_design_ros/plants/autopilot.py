@@ -8,14 +8,7 @@ any JSBSim aircraft: a discrete LQR about trim (on the plant's own truth, restri
 states it is closed on) tracking a reference that moves, at a standard rate, towards each
 leg's heading and altitude:
 
-    c_k = -K (x_k - r_k),   r_k = x_trim except psi_ref, h_ref   (rate-limited to the leg's targets)
-    u_k = a u_{k-1} + (1 - a) c_k,   a = exp(-dt / tau)              (the command filter)
-
-Why the filter: without added excitation, a static feedback makes every input a linear function
-of the state and the references, so ``Z = [X; U]`` is rank-deficient (seen: rank 16 of 17 in 11
-of 100 F-16 runs, and ill-conditioned in the rest).  The reference's autopilot has dynamics of
-its own (its outer loops and autothrottle integrate); a first-order command filter (tau 0.3 s)
-is the smallest such state: the inputs then depend on the past states too.
+    u_k = -K (x_k - r_k),   r_k = x_trim except psi_ref, h_ref   (rate-limited to the leg's targets)
 
 Each leg turns by a random 20-60 deg left or right and steps the altitude to trim - 1000 ft,
 trim or trim + 1000 ft (drawn from the run's seed); the reference turns at 3 deg/s and climbs
@@ -44,7 +37,6 @@ HEADING_RATE = 3 * DEG  # rad/s: a standard-rate turn
 CLIMB_RATE = 10.0  # m/s (~2000 ft/min)
 ALTITUDE_STEP = 1000 * FT
 TURN_RANGE = (20 * DEG, 60 * DEG)
-COMMAND_TAU = 0.3  # s: the command filter's time constant
 
 
 @dataclass
@@ -61,13 +53,10 @@ class WaypointAutopilot:
     leg_steps: int
     k: int = 0
     ref: np.ndarray = field(default=None)  # type: ignore[assignment]
-    u: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if self.ref is None:
             self.ref = np.asarray(self.x_trim, float).copy()
-        if self.u is None:
-            self.u = np.zeros(self.K.shape[0])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         psi_t, h_t = self.targets[min(self.k // self.leg_steps, len(self.targets) - 1)]
@@ -75,9 +64,7 @@ class WaypointAutopilot:
         r = self.ref
         r[self.i_psi] += np.clip(psi_t - r[self.i_psi], -HEADING_RATE * self.dt, HEADING_RATE * self.dt)
         r[self.i_h] += np.clip(h_t - r[self.i_h], -CLIMB_RATE * self.dt, CLIMB_RATE * self.dt)
-        a = math.exp(-self.dt / COMMAND_TAU)
-        self.u = a * self.u + (1.0 - a) * (-self.K @ (np.asarray(x, float) - r))
-        return self.u.copy()
+        return -self.K @ (np.asarray(x, float) - r)
 
     @classmethod
     def for_plant(cls, plant, seconds: float, waypoints: int, seed: int) -> WaypointAutopilot:
