@@ -12,8 +12,9 @@ epochs compare.  ``sigma2``, ``Gamma``, ``trace_gamma`` and ``rmse`` are in thos
 units; ``A`` and ``B`` are given in data units acting on deviations from the offsets.
 
 Offsets (``offset``): ``trim`` subtracts ``x_trim``/``u_trim`` (an aircraft about its trim),
-``mean`` the mean of the first samples, ``none`` nothing; ``auto`` is ``trim`` when ``x_trim``
-is known, else ``none``.
+``mean`` the mean of the first samples, ``min`` the smallest value of each signal (min-max
+scaling to [0, 1], as the paper's reference code), ``none`` nothing; ``auto`` is ``trim`` when
+``x_trim`` is known, else ``none``.
 
 Models (``model``).  ``least_squares`` (default) fits the full ``[A B]`` from O(d^2) statistics:
 right for small states (an aircraft's n ~ 10).  ``dmdc`` keeps a
@@ -54,8 +55,9 @@ from .identification import (
     numerical_rank,
     split_snapshots,
 )
+from .relative_bounds import about_start
 
-OFFSETS = ("auto", "trim", "mean", "none")
+OFFSETS = ("auto", "trim", "mean", "min", "none")
 LEAST_SQUARES, DMDC, AUTO = "least_squares", "dmdc", "auto"
 MODELS = (LEAST_SQUARES, DMDC)
 # model: auto picks DMDc above this many states: least squares' O(d^2) per sample and d x d
@@ -124,6 +126,8 @@ class SessionSettings:
         states = np.hstack([X, Xn])
         if offset == "mean":
             xo, uo = X.mean(axis=1), U.mean(axis=1)
+        elif offset == "min":
+            xo, uo = states.min(axis=1), U.min(axis=1)
         elif offset == "trim":
             xo = np.asarray(self.x_trim, float)
             uo = np.zeros(self.m) if self.u_trim is None else np.asarray(self.u_trim, float)
@@ -377,12 +381,14 @@ class IdentificationSession:
              warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
         """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
         data units (see :func:`~input_design_ros.design.planner.plan_inputs`).  With
-        ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen.
+        ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen; bounds
+        relative to the start (``u_amplitude``, ``x_bounds_from_start``) are resolved here.
 
         A ``dmdc`` session plans in the reduced coordinates: the plan's ``x`` is then (H+1, k)
         reduced states, and state bounds and trim returns (per field value) do not apply."""
         snap = snapshot if snapshot is not None else self.snapshot()
         est = snap.estimate
+        settings = about_start(settings, x0, u_prev)
         red = est.reduction
         if red is None:
             if settings.x_envelope and snap.envelope is not None:

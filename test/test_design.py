@@ -167,6 +167,20 @@ def test_bounds_narrower_than_the_uncertainty_margin_are_reported():
     assert plan.status == "infeasible" and "margin" in plan.message
 
 
+def test_a_baseline_is_flown_as_designed_when_the_state_margin_leaves_no_room():
+    # A baseline does not use the model: bounds narrower than the planners' margin must not
+    # turn it into a hold (experiments then compared every method on the same hold).
+    fit, stats, scaling, X, U, settings, _ = random_case(8)
+    x0 = X[:, -1]
+    narrow = dataclasses.replace(settings, x_min=x0 - 1e-9, x_max=x0 + 1e-9)
+    for method in ("multisine", "random", "prbs"):
+        free = plan_inputs(method, fit, stats.ZZ, scaling, x0, U[:, -1], settings)
+        plan = plan_inputs(method, fit, stats.ZZ, scaling, x0, U[:, -1], narrow)
+        np.testing.assert_allclose(plan.u, free.u)
+        assert not plan.feasible and "cannot be kept" in plan.message
+        check_limits(plan, narrow, U[:, -1])
+
+
 def test_last_input_outside_the_box_ramps_in_at_the_slew_limit():
     fit, stats, scaling, X, U, settings, _ = random_case(9, state_bounds=False)
     lo, hi = settings.input_box()

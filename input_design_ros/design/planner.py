@@ -37,7 +37,10 @@ class PlanSettings:
     ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
     x_envelope: > 0 intersects the state bounds with the range of the states the model was fitted
     on, scaled about its centre by this factor (see :mod:`input_design_ros.envelope`; applied by
-    the session, which knows that range); 0 = off.
+    the session, which knows that range); 0 = off.  u_amplitude (m,): the reference's rule, inputs
+    within +-u_amplitude of the last applied one, and x_bounds_from_start: x_min/x_max relative
+    to the plan's first state (both applied by the session, see
+    :mod:`input_design_ros.relative_bounds`).
     deadline_s [s]: return within this long of the call with the best feasible plan so far
     (status ``deadline``); None: no deadline.  sdp_solver: ``ipm`` (the structure-exploiting
     interior-point method) or ``clarabel`` (the generic SDP, the reference) for the SDP steps.
@@ -65,6 +68,8 @@ class PlanSettings:
     f_max: float | None = None
     seed: int = 0
     x_envelope: float = 0.0
+    u_amplitude: np.ndarray | None = None
+    x_bounds_from_start: bool = False
     deadline_s: float | None = None
     sdp_solver: str = "ipm"
 
@@ -211,24 +216,19 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
     try:
         problem = build_problem(fit, W_past, scaling, x0, u_prev, settings)
     except InfeasibleDesign as exc:
+        if method in BASELINES and np.all(np.less_equal(*settings.input_box())):
+            # A baseline does not use the model, so state bounds it cannot keep do not stop it
+            # (an experiment compares it as designed); it says so and is not feasible.
+            relaxed = dataclasses.replace(settings, x_min=None, x_max=None, trim_return=(), trim_return_tol=0.0)
+            problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
+            out = _baseline_plan(method, problem, settings, u_prev, fit.m, scaling, deadline, t0)
+            out.feasible = False
+            out.message = f"flown as designed; its state bounds cannot be kept: {exc}"
+            return out
         return _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, str(exc), t0)
     seed = settings.seed
     if method in BASELINES:
-        if past(deadline):  # not even time to draw the signal: hold the last input
-            res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
-                           "holding the last input", t0)
-            return _finalise(res, problem, scaling, settings, u_prev, t0)
-        u = baseline_inputs(method, settings, u_prev, fit.m, seed, deadline)
-        v = scaling.u(u.T).T.reshape(-1)
-        violation = problem.constraints.violation(v)
-        f = problem.objective(v)
-        # A multisine whose phase optimisation the deadline cut short says so.
-        out = Plan(method, DEADLINE if past(deadline) else OPTIMAL, u,
-                   scaling.x_data(problem.states(v).T).T, f, time.perf_counter() - t0, 0, [f])
-        out.feasible = violation <= FEASIBLE_TOL
-        if not out.feasible:
-            out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
-        return out
+        return _baseline_plan(method, problem, settings, u_prev, fit.m, scaling, deadline, t0)
     init = []
     if warm_start is not None:
         init.append(scaling.u(np.asarray(warm_start, float).T).T.reshape(-1))
@@ -291,6 +291,24 @@ def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
         res.status = DEADLINE
     res.solver_violation = max(res.solver_violation, lp.solver_violation)
     return res
+
+
+def _baseline_plan(method, problem, settings, u_prev, m, scaling, deadline, t0) -> Plan:
+    if past(deadline):  # not even time to draw the signal: hold the last input
+        res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
+                       "holding the last input", t0)
+        return _finalise(res, problem, scaling, settings, u_prev, t0)
+    u = baseline_inputs(method, settings, u_prev, m, settings.seed, deadline)
+    v = scaling.u(u.T).T.reshape(-1)
+    violation = problem.constraints.violation(v)
+    f = problem.objective(v)
+    # A multisine whose phase optimisation the deadline cut short says so.
+    out = Plan(method, DEADLINE if past(deadline) else OPTIMAL, u,
+               scaling.x_data(problem.states(v).T).T, f, time.perf_counter() - t0, 0, [f])
+    out.feasible = violation <= FEASIBLE_TOL
+    if not out.feasible:
+        out.message = f"breaks a state/terminal constraint by {violation:.3g} (normalised)"
+    return out
 
 
 def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, t0) -> Plan:
