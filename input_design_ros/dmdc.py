@@ -135,10 +135,7 @@ def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = Non
             return model
     consecutive = Xnext is None
     S = np.asarray(X, dtype=float)
-    X, U, Xn = split_snapshots(X, U, Xnext)
-    check_finite("X", X)
-    check_finite("X'", Xn)
-    check_finite("U", U)
+    X, U, Xn = _checked_snapshots(X, U, Xnext)
     n, k = X.shape
     m = U.shape[0]
     # Gram matrices of the snapshots: everything below is k x k work.  Consecutive snapshots
@@ -229,16 +226,23 @@ def _sketch(blocks: list[np.ndarray], width: int, power_iters: int, rng) -> np.n
     return Q
 
 
+def _checked_snapshots(X, U, Xnext):
+    """X, U, X' as :func:`~input_design_ros.identification.split_snapshots` gives them, each
+    checked finite (a :class:`DataError` names the first bad entry)."""
+    X, U, Xn = split_snapshots(X, U, Xnext)
+    check_finite("X", X)
+    check_finite("X'", Xn)
+    check_finite("U", U)
+    return X, U, Xn
+
+
 def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters, seed):
     """The randomized path; None when the ranks turn out too large for it to pay.
 
     One sketch Q of the snapshots' column space serves both SVDs: ``X ~ Q Bx``,
     ``X' ~ Q Bn`` with Bx, Bn small, so Z = [X; U] ~ diag(Q, I) [Bx; U] and every factor
     below is a (width x k) computation; only the basis Q (Bn V_h / S_h) is n-sized."""
-    X, U, Xn = split_snapshots(S, U, Xnext)
-    check_finite("X", X)
-    check_finite("X'", Xn)
-    check_finite("U", U)
+    X, U, Xn = _checked_snapshots(S, U, Xnext)
     n, k = X.shape
     m = U.shape[0]
     consecutive = Xnext is None

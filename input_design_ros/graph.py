@@ -23,12 +23,13 @@ class DemoPlant:
 
 
 # The demo's plant choices (``--plant``, launch ``plant:=``): one row each.  A field plant's
-# file sets ``model: dmdc``; the cylinder wake (plant.kind: cylinder) is one more row.
+# file sets ``model: dmdc`` (the cylinder wake, linear_field).
 DEMO_PLANTS = {
     "c172": DemoPlant("c172.yaml", 120.0),
     "f16": DemoPlant("f16.yaml", 300.0),
     "linear": DemoPlant("example.yaml", 30.0),
     "linear_field": DemoPlant("linear_field.yaml", 30.0),
+    "cylinder": DemoPlant("cylinder_demo.yaml", 90.0),
 }
 AIRCRAFT_CONFIGS = {name: plant.config for name, plant in DEMO_PLANTS.items()}  # the older name
 

@@ -53,12 +53,17 @@ class LinearPlant:
         self.last_u = np.zeros(self.B.shape[1])
         return self.x.copy()
 
-    def step(self, u) -> np.ndarray:
+    def _applied(self, u) -> np.ndarray:
+        """The command u (m,) checked and clamped to the limits (``last_clamped`` says if it was)."""
         u = np.asarray(u, float).reshape(-1)
         if u.size != self.B.shape[1] or not np.all(np.isfinite(u)):
             raise ValueError(f"command must be {self.B.shape[1]} finite values, got {u}")
         uc = np.clip(u, self.u_min, self.u_max)
         self.last_clamped = bool(np.any(uc != u))
+        return uc
+
+    def step(self, u) -> np.ndarray:
+        uc = self._applied(u)
         noise = self.noise_std * self._rng.standard_normal(self.x.size) if self.noise_std else 0.0
         self.x = self.A @ self.x + self.B @ uc + noise
         self.last_u = uc
@@ -115,11 +120,7 @@ class FieldLinearPlant(LinearPlant):
         return self.x.copy()
 
     def step(self, u) -> np.ndarray:
-        u = np.asarray(u, float).reshape(-1)
-        if u.size != self.B.shape[1] or not np.all(np.isfinite(u)):
-            raise ValueError(f"command must be {self.B.shape[1]} finite values, got {u}")
-        uc = np.clip(u, self.u_min, self.u_max)
-        self.last_clamped = bool(np.any(uc != u))
+        uc = self._applied(u)
         noise = self.noise_std * self._rng.standard_normal(self.z.size) if self.noise_std else 0.0
         self.z = self.A @ self.z + self.B @ uc + noise
         self.last_u = uc
