@@ -46,6 +46,15 @@ def test_state_is_the_vorticity_image_raveled_row_major(plant):
     assert plant.dt == 0.1 and plant.control_names == ("theta",)
 
 
+def test_the_kernels_leave_ieee_floats_alone(plant):
+    # pystencils' default -Ofast links crtfastmath, which turns on flush-to-zero for the whole
+    # process when the module loads: subnormals would silently become 0 in every other
+    # computation of a bridge or experiment hosting the plant.
+    plant.step(np.array([0.5]))
+    tiny = np.array([5e-324])
+    assert (tiny * 1.0)[0] != 0.0 and np.nextafter(0.0, 1.0) * 1.0 != 0.0
+
+
 def test_rotation_sign_by_kelvins_theorem(plant):
     """Spinning the body counter-clockwise (theta increasing) gives it vorticity +2 Omega; the
     circulation around a large loop cannot change (Kelvin), so the boundary layer the wall
