@@ -85,13 +85,16 @@ def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSettings,
                method: str, epochs: int, truth=None, scaling: Scaling | None = None,
-               on_epoch: Callable[[EpochRecord], None] | None = None) -> EpochRun:
+               on_epoch: Callable[[EpochRecord], None] | None = None,
+               session_settings: SessionSettings | None = None) -> EpochRun:
     """Run ``epochs`` rounds of Algorithm 1 from initial data X0 (n x (k+1)), U0 (m x k).
 
     The plant must be in the state X0[:, -1] (the caller flew the initial data on it).  The
-    scaling defaults to the initial data's ranges about the plant's trim.
+    scaling defaults to the initial data's ranges about the plant's trim (``session_settings``,
+    default :func:`plant_session_settings`, say otherwise).
     """
-    session = IdentificationSession.from_data(X0, U0, plant_session_settings(plant), scaling=scaling)
+    ss = session_settings if session_settings is not None else plant_session_settings(plant)
+    session = IdentificationSession.from_data(X0, U0, ss, scaling=scaling)
     run = EpochRun(method, session.scaling)
     Xs, Us = [np.asarray(X0, float)], [np.asarray(U0, float)]
     x, u_prev = Xs[0][:, -1], Us[0][:, -1]

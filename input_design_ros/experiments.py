@@ -168,11 +168,13 @@ def run_epochs_mode(scenario: Scenario, run: int, seed: int, methods: tuple[str,
     """One run of Algorithm 1 per method from the same initial data; a row per epoch."""
     rows = []
     plant = scenario.make_plant(seed)
-    truth = plant.truth()
+    truth = _truth(plant)
     settings = dataclasses.replace(scenario.settings(plant), seed=seed)
+    session_settings = plant_session_settings(plant, scenario.params)
     for method in methods:
         X0, U0 = scenario.fly_initial(plant, seed)
-        result = run_epochs(plant, X0, U0, settings, method, epochs, truth=truth)
+        result = run_epochs(plant, X0, U0, settings, method, epochs, truth=truth,
+                            session_settings=session_settings)
         for rec in result.records:
             rows.append({"run": run, "seed": seed, "method": method, **rec.to_dict()})
     return rows

@@ -232,6 +232,8 @@ class IdentificationSession:
             self._stats: SufficientStats | None = None
             self._buffer: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
             self._keeps = bool(s.max_kept) and s.model == LEAST_SQUARES
+            # only least-squares plans use the envelope; a field's would cost 2n per sample for nothing
+            self._tracks_envelope = s.model == LEAST_SQUARES
             self._kept: deque[tuple[int | None, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=s.max_kept or None)
             self._version = 0
             self._estimate: Estimate | None = None
@@ -263,7 +265,8 @@ class IdentificationSession:
         check_finite("sample u", u, s.control_names)
         check_finite("sample x'", xn, s.state_names)
         with self._lock:
-            self._widen(np.minimum(x, xn), np.maximum(x, xn))
+            if self._tracks_envelope:
+                self._widen(np.minimum(x, xn), np.maximum(x, xn))
             if self._keeps:
                 self._kept.append((stamp_ns, x, u, xn))
             self._last_stamp = stamp_ns if stamp_ns is not None else self._last_stamp
@@ -295,7 +298,8 @@ class IdentificationSession:
             if start == X.shape[1]:
                 return
             X, U, Xn = X[:, start:], U[:, start:], Xn[:, start:]
-            self._widen(np.minimum(X.min(axis=1), Xn.min(axis=1)), np.maximum(X.max(axis=1), Xn.max(axis=1)))
+            if self._tracks_envelope:
+                self._widen(np.minimum(X.min(axis=1), Xn.min(axis=1)), np.maximum(X.max(axis=1), Xn.max(axis=1)))
             if self._keeps:
                 self._kept.extend(zip(stamps[start:], X.T, U.T, Xn.T))
             if stamps[-1] is not None:
@@ -367,7 +371,8 @@ class IdentificationSession:
 
     def envelope(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) (n,): the smallest and largest value of each state seen since the last
-        reset (x and x' of every sample), data units; None before the first sample."""
+        reset (x and x' of every sample), data units; None before the first sample (and for a
+        ``dmdc`` session, whose plans have no per-value state bounds)."""
         with self._lock:
             return None if self._lo is None else (self._lo.copy(), self._hi.copy())
 

@@ -219,8 +219,7 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
         if method in BASELINES and np.all(np.less_equal(*settings.input_box())):
             # A baseline does not use the model, so state bounds it cannot keep do not stop it
             # (an experiment compares it as designed); it says so and is not feasible.
-            relaxed = dataclasses.replace(settings, x_min=None, x_max=None, trim_return=(), trim_return_tol=0.0)
-            problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
+            problem = build_problem(fit, W_past, scaling, x0, u_prev, _without_state_bounds(settings))
             out = _baseline_plan(method, problem, settings, u_prev, fit.m, scaling, deadline, t0)
             out.feasible = False
             out.message = f"flown as designed; its state bounds cannot be kept: {exc}"
@@ -293,6 +292,11 @@ def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
     return res
 
 
+def _without_state_bounds(settings: PlanSettings, **changes) -> PlanSettings:
+    """``settings`` without state boxes and trim returns (and with ``changes``)."""
+    return dataclasses.replace(settings, x_min=None, x_max=None, trim_return=(), trim_return_tol=0.0, **changes)
+
+
 def _baseline_plan(method, problem, settings, u_prev, m, scaling, deadline, t0) -> Plan:
     if past(deadline):  # not even time to draw the signal: hold the last input
         res = fallback(problem, method, DEADLINE, "deadline before the baseline was drawn; "
@@ -317,9 +321,8 @@ def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, 
     lo, hi = settings.input_box()
     bad = lo > hi
     u_prev = np.asarray(u_prev, float)
-    relaxed = dataclasses.replace(
-        settings, x_min=None, x_max=None, trim_return=(), trim_return_tol=0.0,
-        u_min=np.where(bad, u_prev, lo), u_max=np.where(bad, u_prev, hi), u_bounds_relative=False)
+    relaxed = _without_state_bounds(settings, u_min=np.where(bad, u_prev, lo), u_max=np.where(bad, u_prev, hi),
+                                    u_bounds_relative=False)
     problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
     res = fallback(problem, method, "infeasible", message, t0)
     plan = _finalise(res, problem, scaling, relaxed, u_prev, t0)

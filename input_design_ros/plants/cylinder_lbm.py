@@ -47,7 +47,7 @@ def _caches_in(cache_dir: Path):
                 os.environ[k] = v
 
 
-def _ieee_kernels(cpu_jit, gcc_info) -> None:
+def _ieee_kernels() -> None:
     """Make pystencils' default JIT compile with -O3 instead of its -Ofast.
 
     A module linked with -ffast-math sets the CPU's flush-to-zero and denormals-are-zero flags
@@ -57,15 +57,16 @@ def _ieee_kernels(cpu_jit, gcc_info) -> None:
     default JIT, not the step's, so the default itself is replaced (once, process-wide; only
     this plant uses pystencils)."""
     import pystencils.jit as jit
+    from pystencils.jit.cpu import CpuJit, GccInfo
 
     if getattr(jit.CpuJit, "ieee", False):
         return
 
-    class IeeeCpuJit(cpu_jit):
+    class IeeeCpuJit(CpuJit):
         ieee = True
 
         def __init__(self, compiler_info=None, *args, **kwargs):
-            super().__init__(compiler_info or gcc_info(optlevel="3"), *args, **kwargs)
+            super().__init__(compiler_info or GccInfo(optlevel="3"), *args, **kwargs)
 
     jit.CpuJit = IeeeCpuJit
 
@@ -107,7 +108,6 @@ class CylinderLBM:
             from lbmpy.boundaries import UBB, ExtrapolationOutflow
             from lbmpy.lbstep import LatticeBoltzmannStep
             from pystencils import CreateKernelConfig, Target
-            from pystencils.jit.cpu import CpuJit, GccInfo
             from pystencils.slicing import slice_from_direction
         except ImportError as exc:
             raise PlantConfigError(f"plant.kind 'cylinder' needs lbmpy and pystencils ({exc}); "
@@ -115,7 +115,7 @@ class CylinderLBM:
         omega = 1.0 / (3.0 * nu + 0.5)
         config = LBMConfig(stencil=LBStencil(Stencil.D2Q9), method=Method.CUMULANT,
                            relaxation_rate=omega, compressible=True)
-        _ieee_kernels(CpuJit, GccInfo)
+        _ieee_kernels()
         kernel = CreateKernelConfig(target=Target.CPU)
         if threads > 1:
             kernel.cpu.openmp.enable = True
