@@ -266,7 +266,8 @@ class IdentificationSession:
         check_finite("sample x'", xn, s.state_names)
         with self._lock:
             if self._tracks_envelope:
-                self._widen(np.minimum(x, xn), np.maximum(x, xn))
+                self._widen(x, x)
+                self._widen(xn, xn)
             if self._keeps:
                 self._kept.append((stamp_ns, x, u, xn))
             self._last_stamp = stamp_ns if stamp_ns is not None else self._last_stamp
@@ -309,8 +310,11 @@ class IdentificationSession:
             self._version += 1
 
     def _widen(self, lo: np.ndarray, hi: np.ndarray) -> None:
-        self._lo = lo.copy() if self._lo is None else np.minimum(self._lo, lo)
-        self._hi = hi.copy() if self._hi is None else np.maximum(self._hi, hi)
+        if self._lo is None:
+            self._lo, self._hi = lo.copy(), hi.copy()
+        else:  # in place: this runs on every sample
+            np.minimum(self._lo, lo, out=self._lo)
+            np.maximum(self._hi, hi, out=self._hi)
 
     def _freeze(self) -> None:
         X, U, Xn = (np.array(a).T for a in zip(*self._buffer))
