@@ -192,38 +192,82 @@ def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = Non
 
 
 def _sumsq(M: np.ndarray) -> float:
+    if M.flags.c_contiguous:
+        return float(np.vdot(M, M))  # BLAS, threaded
     return float(np.einsum("ij,ij->", M, M))  # no n x k temporary
 
 
-def _orth(Y: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of the columns of a tall Y: Cholesky QR twice (two products of
-    Y^T Y, ~10x faster than Householder QR at n = 51,200 here; the second pass restores
-    orthogonality to machine precision), Householder QR when Y is too ill-conditioned."""
+# Rows per chunk of a fused pass: 256 rows x 1000 samples (2 MB) stay in cache between the
+# two products each chunk takes part in.
+CHUNK_ROWS = 256
+
+
+def _fused_pass(blocks: list[np.ndarray], W: np.ndarray, sumsq: bool = False):
+    """``Y = [B_1 ... B_j] W`` (n x l) and ``C = [B_1 ... B_j]^T Y`` (k x l) in one read of
+    the blocks: each chunk of rows is multiplied twice while it is in cache, so the pass costs
+    one sweep over the snapshots' memory instead of two.  With ``sumsq`` also the sum of the
+    squared entries (NaN/inf propagate into it)."""
+    n = blocks[0].shape[0]
+    widths = [b.shape[1] for b in blocks]
+    edges = np.cumsum([0, *widths])
+    Ws = [W[a:b] for a, b in zip(edges[:-1], edges[1:])]
+    Y = np.empty((n, W.shape[1]))
+    C = np.zeros((int(edges[-1]), W.shape[1]))
+    Cs = [C[a:b] for a, b in zip(edges[:-1], edges[1:])]
+    total = 0.0
+    for i in range(0, n, CHUNK_ROWS):
+        rows = slice(i, i + CHUNK_ROWS)
+        y = Y[rows]
+        chunks = [b[rows] for b in blocks]
+        np.matmul(chunks[0], Ws[0], out=y)
+        for c, w in zip(chunks[1:], Ws[1:]):
+            y += c @ w
+        for c, acc in zip(chunks, Cs):
+            acc += c.T @ y
+        if sumsq:
+            total += sum(_sumsq(c) for c in chunks)
+    return Y, C, total
+
+
+def _orth_factor(Y: np.ndarray, gram: np.ndarray) -> np.ndarray | None:
+    """R (l x l, upper) with ``Y R^-1`` orthonormal, from ``gram = Y^T Y`` (Cholesky QR, a
+    second pass on ``Y R_1^-1`` restoring orthogonality to machine precision); None when Y is
+    too ill-conditioned for it."""
     try:
-        for _ in range(2):
-            R = np.linalg.cholesky(Y.T @ Y).T
-            Y = np.linalg.solve(R.T, Y.T).T
-        return Y
+        R1 = np.linalg.cholesky(gram).T
+        Q1 = Y @ np.linalg.inv(R1)
+        R2 = np.linalg.cholesky(Q1.T @ Q1).T
     except np.linalg.LinAlgError:
-        return np.linalg.qr(Y)[0]
+        return None
+    R = R2 @ R1
+    return R if np.all(np.isfinite(R)) else None
 
 
-def _sketch(blocks: list[np.ndarray], width: int, power_iters: int, rng) -> np.ndarray:
-    """Orthonormal Q (n, width) spanning the leading column space of ``hstack(blocks)``
-    (randomized range finder with subspace iteration; the blocks are never copied)."""
-    def times(W):  # [B_1 ... B_j] @ W
-        out, i = 0.0, 0
-        for b in blocks:
-            out = out + b @ W[i:i + b.shape[1]]
-            i += b.shape[1]
-        return out
+def _sketch(blocks: list[np.ndarray], width: int, power_iters: int, rng):
+    """Orthonormal Q (n, width) spanning the leading column space of ``M = hstack(blocks)``,
+    ``Bt = M^T Q`` (k, width) and ``sum(M**2)`` (Halko et al. Alg. 4.4 with ``power_iters``
+    subspace iterations, the blocks never copied).
 
+    Each of the ``power_iters + 1`` passes is :func:`_fused_pass`: from ``Y = M W`` it also
+    forms ``M^T Y``, which is both the next iteration's start (``W = orth(M^T Y)``, so the
+    subspace is that of ``(M M^T)^q M Omega``) and, after the last pass, ``Bt = M^T Y R^-1``
+    for ``Q = Y R^-1``; ``Y^T Y = W^T M^T Y`` comes free.  The snapshots are read
+    ``power_iters + 1`` times in all (the sum of squares rides on the first pass)."""
     k = sum(b.shape[1] for b in blocks)
-    Q = _orth(times(rng.standard_normal((k, width))))
+    W = rng.standard_normal((k, width))
+    Y, C, total = _fused_pass(blocks, W, sumsq=True)
+    if not np.isfinite(total):
+        return None, None, total
     for _ in range(power_iters):
-        W, _ = np.linalg.qr(np.vstack([b.T @ Q for b in blocks]))
-        Q = _orth(times(W))
-    return Q
+        W, _ = np.linalg.qr(C)
+        Y, C, _ = _fused_pass(blocks, W)
+    gram = W.T @ C
+    R = _orth_factor(Y, 0.5 * (gram + gram.T))
+    if R is None:  # rank-deficient sketch (data of lower rank than the sketch): Householder
+        Q = np.linalg.qr(Y)[0]
+        return Q, np.vstack([b.T @ Q for b in blocks]), total
+    Rinv = np.linalg.inv(R)
+    return Y @ Rinv, C @ Rinv, total
 
 
 def _checked_snapshots(X, U, Xnext):
@@ -242,26 +286,31 @@ def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters,
     One sketch Q of the snapshots' column space serves both SVDs: ``X ~ Q Bx``,
     ``X' ~ Q Bn`` with Bx, Bn small, so Z = [X; U] ~ diag(Q, I) [Bx; U] and every factor
     below is a (width x k) computation; only the basis Q (Bn V_h / S_h) is n-sized."""
-    X, U, Xn = _checked_snapshots(S, U, Xnext)
+    X, U, Xn = split_snapshots(S, U, Xnext)
+    check_finite("U", U)
     n, k = X.shape
     m = U.shape[0]
     consecutive = Xnext is None
     blocks = [np.asarray(S, float)] if consecutive else [X, Xn]
-    if consecutive:
-        total = _sumsq(blocks[0])
-        tx = total - float(blocks[0][:, -1] @ blocks[0][:, -1])
-        tn = total - float(blocks[0][:, 0] @ blocks[0][:, 0])
-    else:
-        tx, tn = _sumsq(X), _sumsq(Xn)
-    tz = tx + _sumsq(U)
     rng = np.random.default_rng(seed)
     width = max(sketch, max(p or 0, r or 0) + oversample)
     while True:
         if 2 * width > k:
             return None  # the exact Gram path is cheaper from here
-        Q = _sketch(blocks, width, power_iters, rng)
-        Bs = np.hstack([Q.T @ b for b in blocks])
-        Bx, Bn = (Bs[:, :-1], Bs[:, 1:]) if consecutive else (Bs[:, :k], Bs[:, k:])
+        with np.errstate(over="ignore", invalid="ignore"):  # bad values are named below
+            Q, Bt, total = _sketch(blocks, width, power_iters, rng)
+        if not np.isfinite(total):
+            for name, block in zip(("X", "X'"), (X, Xn)):
+                check_finite(name, block)  # names the first bad entry
+            raise DataError(f"the snapshots overflow double precision (sum of squares {total})")
+        if consecutive:
+            tx = total - _sumsq(blocks[0][:, -1:])
+            tn = total - _sumsq(blocks[0][:, :1])
+            Bx, Bn = Bt[:-1].T, Bt[1:].T
+        else:
+            tx, tn = _sumsq(X), _sumsq(Xn)
+            Bx, Bn = Bt[:k].T, Bt[k:].T
+        tz = tx + _sumsq(U)
         _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
         _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
         if sz[0] <= 0 or sx[0] <= 0:

@@ -68,7 +68,8 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
     flow_s = time.perf_counter() - t_fly
     snap = plant.snapshot()
     t0 = time.perf_counter()
-    model = dmdc(X0, U0, energy=ENERGY)
+    solver = str(scenario.params.get("dmdc.solver", default("dmdc.solver")))
+    model = dmdc(X0, U0, energy=ENERGY, solver=solver)
     dmdc_s = time.perf_counter() - t0
     Xr = model.project(X0)
     names = tuple(f"mode{i}" for i in range(model.r))
@@ -90,7 +91,7 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
         refit_r = scored.estimate()
         ZZ = scored.snapshot().stats.ZZ
         X_all = np.hstack([X0, Xp])
-        refit = dmdc(X_all, U_all, energy=ENERGY)
+        refit = dmdc(X_all, U_all, energy=ENERGY, solver=solver)
         Ut = test_input(float(Up[0, -1]), steps_ahead, dt, float(plant.u_min[0]), float(plant.u_max[0]))
         x_end = X_all[:, -1]
         del X_all, Xp
@@ -110,7 +111,8 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
                "prediction_error_initial_model": _relative_error(pred0, Xt),
                "prediction_error_persistence": _relative_error(np.repeat(x_end[:, None], steps_ahead, 1), Xt),
                "r": model.r, "p": model.p, "r_refit": refit.r, "n": int(X0.shape[0]),
-               "initial_samples": k0, "dmdc_s": dmdc_s, "plant_clamped": bool(np.any(Up != plan.u.T)),
+               "initial_samples": k0, "dmdc_s": dmdc_s, "dmdc_solver": solver,
+               "plant_clamped": bool(np.any(Up != plan.u.T)),
                "u0": U0[0].tolist(), "u": Up.T.tolist()}
         if figures:
             row["_fields"] = {"actual": Xt[:, -1].astype(np.float32), "predicted": pred[:, -1].astype(np.float32),

@@ -99,6 +99,9 @@ PARAMETERS: tuple[Param, ...] = (
     _p("dmdc.max_rank", INTEGER, 30, "dmdc: most reduced modes", (IDENTIFIER, PLANNER), minimum=1, maximum=1000),
     _p("dmdc.grow_tol", DOUBLE, 1e-3, "dmdc: a state grows the basis when its residual outside it exceeds "
        "this share of its norm", (IDENTIFIER, PLANNER), minimum=1e-7, maximum=1.0),
+    _p("dmdc.solver", STRING, "randomized", "batch DMDc of a whole flight (experiment cylinder): randomized "
+       "range finder while the kept ranks are small (exact once its sketch passes k / 2 columns), or gram: "
+       "always the exact method of snapshots", (EXPERIMENT,), choices=("randomized", "gram")),
     _p("state_message", STRING, "auto", "the state arrives as joint_state (aircraft/state, named) or, for "
        "a field, image (aircraft/field, 32FC1) or multiarray (aircraft/field_array, Float32MultiArray, "
        "stamped on arrival); auto: image when the vehicle reports a field_shape", (IDENTIFIER, PLANNER),

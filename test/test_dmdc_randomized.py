@@ -89,3 +89,43 @@ def test_bad_input_is_a_clear_error():
         dmdc(X, U, solver="lanczos")
     with pytest.raises(DataError, match="zero"):
         dmdc(np.zeros((300, 101)), np.zeros((1, 100)), r=2, p=3, solver="randomized")
+
+
+@pytest.mark.parametrize("consecutive", [True, False])
+def test_the_fused_sketch_is_an_orthonormal_range_and_its_exact_projection(consecutive):
+    """The two products of each fused pass are formed chunk by chunk (n = 1000 is not a whole
+    number of chunks): Q must be orthonormal, Bt must be M^T Q exactly, and Q must hold the
+    leading column space of M (here exactly rank 6, inside the sketch)."""
+    from input_design_ros import dmdc as dmdc_module
+
+    rng = np.random.default_rng(5)
+    M = rng.normal(size=(1000, 6)) @ rng.normal(size=(6, 81)) * np.geomspace(1, 1e-3, 81)
+    blocks = [M] if consecutive else [M[:, :40], M[:, 40:]]
+    Q, Bt, total = dmdc_module._sketch(blocks, 10, 1, np.random.default_rng(0))
+    np.testing.assert_allclose(Q.T @ Q, np.eye(10), atol=1e-12)
+    np.testing.assert_allclose(Bt, M.T @ Q, atol=1e-10 * np.abs(M).max())
+    assert total == pytest.approx(np.sum(M**2), rel=1e-12)
+    np.testing.assert_allclose(Q @ (Q.T @ M), M, atol=1e-9 * np.abs(M).max())
+
+
+def test_exactly_low_rank_data_below_the_sketch_width_match_the_exact_path():
+    """Rank 4 data under a 32-column sketch: the sketch itself is rank-deficient (its Cholesky
+    QR fails and Householder QR takes over); the model must still be the exact one."""
+    X, U, true, _ = latent_system(n=3000, k=300, pairs=2, noise=0.0, seed=6)
+    exact = dmdc(X, U, r=4, p=5)
+    fast = dmdc(X, U, r=4, p=5, solver="randomized")
+    assert _eig_distance(fast.A, true) < 1e-8 and _eig_distance(exact.A, true) < 1e-8
+    np.testing.assert_allclose(fast.basis.T @ fast.basis, np.eye(4), atol=1e-10)
+
+
+def test_bad_values_are_named_or_called_an_overflow():
+    X, U, _, _ = latent_system(n=300, k=100, seed=4)
+    X[17, 42] = np.inf
+    with pytest.raises(DataError, match="row 17 .*sample 42"):
+        dmdc(X, U, r=4, p=5, solver="randomized")
+    X[17, 42] = 0.0
+    with pytest.raises(DataError, match="overflow"):
+        dmdc(X * 1e160, U, r=4, p=5, solver="randomized")
+    U[0, 3] = np.nan
+    with pytest.raises(DataError, match="U contains NaN"):
+        dmdc(X, U, r=4, p=5, solver="randomized")
