@@ -4,8 +4,8 @@ Each run is one task: the same ``(scenario, run, seed + run, ...)`` tuple the lo
 pool gets, so a run's result does not depend on where it ran.  Results are gathered as they
 arrive (``as_completed``), each advancing the progress bar.  A run whose task raised is tried
 again (``retries``); a run on a worker that died is rescheduled by the scheduler itself (up to
-its ``distributed.scheduler.allowed-failures``, 3 by default), so a lost worker costs the runs
-it held, not the experiment.
+its ``distributed.scheduler.allowed-failures``, 3 by default; tested with a worker process
+killed mid-run), so a lost worker costs the runs it held, not the experiment.
 
 Start a cluster (the workers need this package and requirements.lock installed)::
 

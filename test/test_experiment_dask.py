@@ -68,3 +68,39 @@ def test_a_failed_run_is_retried_and_results_arrive_as_completed(cluster):
 def test_no_scheduler_there_is_one_clear_error():
     with pytest.raises(ValueError, match="dask scheduler"):
         run_on_cluster("tcp://127.0.0.1:9", _flaky, [0], None, connect_timeout_s=1.0)
+
+
+def _dies_once(task):
+    """Kills the worker process running it, on the first attempt of run 1 only: the marker
+    file is the memory that survives the process."""
+    import os
+    from pathlib import Path
+
+    run, folder = task
+    marker = Path(folder) / f"attempted-{run}"
+    first = not marker.exists()
+    marker.touch()
+    if run == 1 and first:
+        os._exit(1)  # no exception, no cleanup: the worker is gone mid-task
+    return [{"run": run, "pid": os.getpid(), "first_attempt": first}]
+
+
+@pytest.mark.timeout(240)
+def test_a_run_on_a_worker_that_dies_is_rerun_elsewhere(tmp_path):
+    """Real worker processes (nanny-managed): the one that runs run 1 dies mid-task; the
+    scheduler must hand run 1 to a live worker and every run's rows must arrive once."""
+    import cloudpickle
+
+    import test_experiment_dask as this
+
+    cloudpickle.register_pickle_by_value(this)  # the workers cannot import the test module
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as procs, distributed.Client(procs) as client:
+            rows = run_on_cluster(client, _dies_once, [(r, str(tmp_path)) for r in range(4)])
+    finally:
+        cloudpickle.unregister_pickle_by_value(this)
+    assert sorted(r["run"] for r in rows) == [0, 1, 2, 3]
+    rerun = next(r for r in rows if r["run"] == 1)
+    assert not rerun["first_attempt"]  # it ran again, after the death
+    assert all(r["first_attempt"] for r in rows if r["run"] != 1)
