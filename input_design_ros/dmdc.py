@@ -202,31 +202,40 @@ def _sumsq(M: np.ndarray) -> float:
 CHUNK_ROWS = 256
 
 
-def _fused_pass(blocks: list[np.ndarray], W: np.ndarray, sumsq: bool = False):
+def _fused_pass(blocks: list[np.ndarray], W: np.ndarray, sumsq: bool = False, dtype=np.float64):
     """``Y = [B_1 ... B_j] W`` (n x l) and ``C = [B_1 ... B_j]^T Y`` (k x l) in one read of
     the blocks: each chunk of rows is multiplied twice while it is in cache, so the pass costs
     one sweep over the snapshots' memory instead of two.  With ``sumsq`` also the sum of the
-    squared entries (NaN/inf propagate into it)."""
+    squared entries in double precision (NaN/inf propagate into it).  ``dtype`` float32 runs
+    the products in single precision (twice the rate), each chunk converted while in cache."""
     n = blocks[0].shape[0]
     widths = [b.shape[1] for b in blocks]
     edges = np.cumsum([0, *widths])
+    W = W.astype(dtype, copy=False)
     Ws = [W[a:b] for a, b in zip(edges[:-1], edges[1:])]
-    Y = np.empty((n, W.shape[1]))
-    C = np.zeros((int(edges[-1]), W.shape[1]))
+    Y = np.empty((n, W.shape[1]), dtype)
+    C = np.zeros((int(edges[-1]), W.shape[1]), dtype)
     Cs = [C[a:b] for a, b in zip(edges[:-1], edges[1:])]
     total = 0.0
     for i in range(0, n, CHUNK_ROWS):
         rows = slice(i, i + CHUNK_ROWS)
         y = Y[rows]
         chunks = [b[rows] for b in blocks]
+        if sumsq:
+            total += sum(_sumsq(c) for c in chunks)
+        if dtype != np.float64:
+            chunks = [c.astype(dtype) for c in chunks]
         np.matmul(chunks[0], Ws[0], out=y)
         for c, w in zip(chunks[1:], Ws[1:]):
             y += c @ w
         for c, acc in zip(chunks, Cs):
             acc += c.T @ y
-        if sumsq:
-            total += sum(_sumsq(c) for c in chunks)
     return Y, C, total
+
+
+# Mean squares of the snapshots within which the single-precision pass neither overflows nor
+# underflows: its products reach ~n k^0.5 times the mean square, float32 spans 1e-38 to 3e38.
+F32_SAFE = (1e-20, 1e20)
 
 
 def _orth_factor(Y: np.ndarray, gram: np.ndarray) -> np.ndarray | None:
@@ -250,16 +259,22 @@ def _sketch(blocks: list[np.ndarray], width: int, power_iters: int, rng):
 
     Each of the ``power_iters + 1`` passes is :func:`_fused_pass`: from ``Y = M W`` it also
     forms ``M^T Y``, which is both the next iteration's start (``W = orth(M^T Y)``, so the
-    subspace is that of ``(M M^T)^q M Omega``) and, after the last pass, ``Bt = M^T Y R^-1``
-    for ``Q = Y R^-1``; ``Y^T Y = W^T M^T Y`` comes free.  The snapshots are read
-    ``power_iters + 1`` times in all (the sum of squares rides on the first pass)."""
+    subspace is that of ``(M M^T)^q M Omega``) and, after the last pass,
+    ``Bt = M^T Y R^-1`` for ``Q = Y R^-1``; ``Y^T Y = W^T M^T Y`` comes free.  The snapshots
+    are read ``power_iters + 1`` times in all (the sum of squares rides on the first pass).
+
+    With power iterations the first pass only finds the subspace the next one refines, so it
+    runs in single precision (twice the rate): its error (~1e-7) tilts the start of the
+    iteration, not the exactness of the final projection."""
     k = sum(b.shape[1] for b in blocks)
     W = rng.standard_normal((k, width))
-    Y, C, total = _fused_pass(blocks, W, sumsq=True)
+    Y, C, total = _fused_pass(blocks, W, sumsq=True, dtype=np.float32 if power_iters else np.float64)
     if not np.isfinite(total):
         return None, None, total
+    if power_iters and not F32_SAFE[0] < total / (blocks[0].shape[0] * k) < F32_SAFE[1]:
+        Y, C, _ = _fused_pass(blocks, W)  # single precision would overflow or underflow
     for _ in range(power_iters):
-        W, _ = np.linalg.qr(C)
+        W, _ = np.linalg.qr(C.astype(float))
         Y, C, _ = _fused_pass(blocks, W)
     gram = W.T @ C
     R = _orth_factor(Y, 0.5 * (gram + gram.T))
@@ -294,33 +309,41 @@ def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters,
     blocks = [np.asarray(S, float)] if consecutive else [X, Xn]
     rng = np.random.default_rng(seed)
     width = max(sketch, max(p or 0, r or 0) + oversample)
-    while True:
-        if 2 * width > k:
-            return None  # the exact Gram path is cheaper from here
-        with np.errstate(over="ignore", invalid="ignore"):  # bad values are named below
-            Q, Bt, total = _sketch(blocks, width, power_iters, rng)
+    totals = {}
+
+    def ranks(Bt):
+        """The kept ranks and the SVDs they come from, for ``Bt = M^T Q``."""
+        Bx, Bn = (Bt[:-1].T, Bt[1:].T) if consecutive else (Bt[:k].T, Bt[k:].T)
+        _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
+        _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
+        if sz[0] <= 0 or sx[0] <= 0:
+            raise DataError("all snapshots are zero")
+        pz = _rank(sz, p, energy, totals["z"], "p", n + m)
+        rx = _rank(sx, r, energy, totals["n"], "r", n)
+        if energy is not None:
+            pz = max(pz, min(rx + m, _rank(sz, None, None, 0.0, "p", n + m)))
+        return pz, rx, (Bx, Bn, sz, Vzt, sx, Vxt)
+
+    def checked(total):
         if not np.isfinite(total):
             for name, block in zip(("X", "X'"), (X, Xn)):
                 check_finite(name, block)  # names the first bad entry
             raise DataError(f"the snapshots overflow double precision (sum of squares {total})")
         if consecutive:
-            tx = total - _sumsq(blocks[0][:, -1:])
-            tn = total - _sumsq(blocks[0][:, :1])
-            Bx, Bn = Bt[:-1].T, Bt[1:].T
+            tx, tn = total - _sumsq(blocks[0][:, -1:]), total - _sumsq(blocks[0][:, :1])
         else:
             tx, tn = _sumsq(X), _sumsq(Xn)
-            Bx, Bn = Bt[:k].T, Bt[k:].T
-        tz = tx + _sumsq(U)
-        _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
-        _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
-        if sz[0] <= 0 or sx[0] <= 0:
-            raise DataError("all snapshots are zero")
-        pz = _rank(sz, p, energy, tz, "p", n + m)
-        rx = _rank(sx, r, energy, tn, "r", n)
-        if energy is not None:
-            pz = max(pz, min(rx + m, _rank(sz, None, None, 0.0, "p", n + m)))
+        totals.update(z=tx + _sumsq(U), n=tn)
+
+    while True:
+        if 2 * width > k:
+            return None  # the exact Gram path is cheaper from here
+        with np.errstate(over="ignore", invalid="ignore"):  # bad values are named below
+            Q, Bt, total = _sketch(blocks, width, power_iters, rng)
+        checked(total)
+        pz, rx, (Bx, Bn, sz, Vzt, sx, Vxt) = ranks(Bt)
         # the sketch must hold the kept modes plus a margin, or the last of them are inexact
-        if max(pz, rx) + oversample <= width:
+        if max(pz, rx) + oversample <= Q.shape[1]:
             break
         width *= 2
     p, r = pz, rx
@@ -347,5 +370,5 @@ def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters,
     except np.linalg.LinAlgError as exc:
         raise DataError(f"reduced data are rank-deficient ({exc}); excite every input") from exc
     return DMDcModel(A=A, B=B, basis=Q @ Wh, sv_z=Sz, sv_x=Sx,
-                     energy_z=float(np.sum(Sz**2) / tz), energy_x=float(np.sum(Sx**2) / tn),
+                     energy_z=float(np.sum(Sz**2) / totals["z"]), energy_x=float(np.sum(Sx**2) / totals["n"]),
                      sigma2=sigma2, gamma=gamma, samples=k)

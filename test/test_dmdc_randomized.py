@@ -129,3 +129,14 @@ def test_bad_values_are_named_or_called_an_overflow():
     U[0, 3] = np.nan
     with pytest.raises(DataError, match="U contains NaN"):
         dmdc(X, U, r=4, p=5, solver="randomized")
+
+
+@pytest.mark.parametrize("scale", [1e-30, 1e30])
+def test_snapshots_beyond_single_precision_give_the_same_model(scale):
+    """The first sketch pass runs in float32; data whose products leave its range must take
+    the double-precision pass instead, not a garbage subspace (or a silent NaN)."""
+    X, U, _, _ = latent_system(n=2000, k=300, seed=7)
+    ref = dmdc(X, U, r=8, p=9, solver="randomized")
+    big = dmdc(X * scale, U * scale, r=8, p=9, solver="randomized")  # the same system, rescaled
+    assert np.all(np.isfinite(big.A))
+    assert _eig_distance(big.A, np.linalg.eigvals(ref.A)) < 1e-6
