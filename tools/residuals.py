@@ -29,6 +29,7 @@ import numpy as np
 
 from input_design_ros.epochs import plant_session_settings
 from input_design_ros.experiments import Scenario
+from input_design_ros.plants.jsbsim_truth import TruthError
 from input_design_ros.session import IdentificationSession
 
 AMPLITUDES = (1.0, 0.5, 0.25)
@@ -72,9 +73,12 @@ def measure(scenario_name: str, methods: list[str], seed: int) -> dict:
     plant = scenario.make_plant(seed)
     settings = dataclasses.replace(scenario.settings(plant), seed=seed)
     X0, U0 = scenario.fly_initial(plant, seed)
-    session = IdentificationSession.from_data(X0, U0, plant_session_settings(plant))
+    session = IdentificationSession.from_data(X0, U0, plant_session_settings(plant, scenario.params))
     est, sc = session.estimate(), session.scaling
-    A_true, B_true = plant.truth() if hasattr(plant, "truth") else (None, None)
+    try:  # a state FGLinearization does not know (the paper's pn, pe, N2) leaves no truth
+        A_true, B_true = plant.truth() if hasattr(plant, "truth") else (None, None)
+    except TruthError:
+        A_true, B_true = None, None
     x_trim = np.asarray(plant.x_trim, float)[:, None]
     k_init = U0.shape[1]
 
