@@ -69,3 +69,24 @@ def test_it_needs_heading_and_altitude():
     nine = JSBSimPlant(aircraft="f16", seed=0)
     with pytest.raises(PlantConfigError, match="psi"):
         WaypointAutopilot.for_plant(nine, 60.0, 4, seed=0)
+
+
+def test_integral_action_gives_the_commands_dynamics_of_their_own(plant):
+    """u = -K (x - r) with only psi_ref and h_ref moving puts u + K (x - x_trim) = K (r - x_trim)
+    in a 2-dimensional subspace: without excitation Z = [X; U] then has rank n + 2, not n + m.
+    The integrators add one independent signal per input.  Checked on the samples no command
+    was clamped at (the clamp is a nonlinearity of its own)."""
+    seconds, legs = 60.0, 3
+    spread = {}
+    for integral in (False, True):
+        pilot = WaypointAutopilot.for_plant(plant, seconds, legs, seed=5)
+        if not integral:
+            pilot.K_i = None
+        X, U = fly_initial_data(plant, seconds, 0.0, seed=5, controller=pilot)
+        inside = np.all((U > plant.u_min[:, None] + 1e-9) & (U < plant.u_max[:, None] - 1e-9), axis=0)
+        assert inside.sum() > 200
+        D = U + pilot.K @ (X[:, :-1] - plant.x_trim[:, None])
+        sv = np.linalg.svd(D[:, inside], compute_uv=False)
+        spread[integral] = sv / sv[0]
+    assert spread[False][2] < 1e-9  # exactly two directions
+    assert spread[True][3] > 1e-3  # all four inputs move on their own
