@@ -42,8 +42,15 @@ def cmd_identify(args) -> int:
         return 0
     s = loaded.session.settings
     print(f"{s.n} states, {s.m} inputs, {est.samples:.0f} samples")
-    print("A =\n" + _matrix(est.A, s.state_names, s.state_names))
-    print("B =\n" + _matrix(est.B, s.state_names, s.control_names))
+    if est.reduction is not None:  # a field: the model acts on its DMDc modes
+        modes = [f"mode{i}" for i in range(est.A.shape[0])]
+        print(f"DMDc: {len(modes)} modes keep {est.reduction.energy:.4f} of the states' energy; "
+              f"eigenvalues {np.round(np.linalg.eigvals(est.A), 4).tolist()}")
+        print("A (modes) =\n" + _matrix(est.A, modes, modes))
+        print("B (modes) =\n" + _matrix(est.B, modes, s.control_names))
+    else:
+        print("A =\n" + _matrix(est.A, s.state_names, s.state_names))
+        print("B =\n" + _matrix(est.B, s.state_names, s.control_names))
     print(f"sigma2 = {est.sigma2:.4g}   tr Gamma = {est.trace_gamma:.4g}   "
           f"tr Cov = {est.trace_cov:.4g}   RMSE = {est.rmse:.4g}  (normalised units)")
     return 0

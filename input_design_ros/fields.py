@@ -11,7 +11,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 FIELD_SHAPE = "field_shape"  # the plant_info key
+FIELD_ENCODING = "32FC1"  # a field on the wire: one float32 per value (sensor_msgs/Image)
 
 
 def field_names(shape) -> tuple[str, ...]:
@@ -34,3 +37,16 @@ def with_field_names(params: Mapping[str, Any], info: Mapping[str, Any] | None) 
     if shape is not None and not out.get("state_names"):
         out["state_names"] = list(field_names(shape))
     return out
+
+
+def image_values(encoding: str, height: int, width: int, step: int, is_bigendian: bool, data) -> np.ndarray:
+    """The field (height, width) float64 of a 32FC1 image's fields (row padding skipped);
+    ValueError naming what is wrong (encoding, size).  The live path and the bag path both
+    read images through this."""
+    if encoding != FIELD_ENCODING:
+        raise ValueError(f"field image encoding is {encoding!r}, expected {FIELD_ENCODING}")
+    rows, cols, step = int(height), int(width), int(step)
+    if step < 4 * cols or len(data) != rows * step:
+        raise ValueError(f"field image {rows} x {cols} with step {step} has {len(data)} bytes")
+    raw = np.frombuffer(data, dtype=">f4" if is_bigendian else "<f4", count=rows * step // 4)
+    return raw.reshape(rows, step // 4)[:, :cols].astype(float)

@@ -90,7 +90,6 @@ def test_a_run_on_a_worker_that_dies_is_rerun_elsewhere(tmp_path):
     """Real worker processes (nanny-managed): the one that runs run 1 dies mid-task; the
     scheduler must hand run 1 to a live worker and every run's rows must arrive once."""
     import cloudpickle
-
     import test_experiment_dask as this
 
     cloudpickle.register_pickle_by_value(this)  # the workers cannot import the test module

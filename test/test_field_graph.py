@@ -95,3 +95,29 @@ def test_planned_rotation_commands_stay_within_limits_and_uncertainty_falls(fiel
     assert len(epochs) >= 2, graph.log("planner")
     gamma = [dict(zip(names, v))["trace_gamma"] for _, names, v in epochs]
     assert gamma[-1] < gamma[0]
+
+
+def test_the_field_bag_is_identified_offline_as_the_identifier_did_live(field_flight):
+    """The bag path reads the images through the same pairing and session: the same six modes,
+    the true eigenvalues, and the live identifier's final model (its last sample or so apart)."""
+    import json
+    import subprocess
+    import sys
+
+    from input_design_ros.bag.samples import read_samples
+
+    bag, _ = field_flight
+    got = read_samples(bag, load_params(FIELD, "identifier"))
+    est = got.session.estimate()
+    assert est.reduction is not None and est.A.shape == (6, 6) and got.rejected_fields == 0
+    assert got.session.settings.n == SHAPE[0] * SHAPE[1]
+    A_true = np.asarray(load_params(FIELD, "sim_bridge")["plant.A"], float).reshape(6, 6)
+    offline = np.sort_complex(np.linalg.eigvals(est.A))
+    assert np.max(np.abs(offline - np.sort_complex(np.linalg.eigvals(A_true)))) < 0.05
+    live = recorded_models(bag)[-1][1]
+    assert np.max(np.abs(offline - np.sort_complex(np.linalg.eigvals(live[:, :6])))) < 0.02
+    done = subprocess.run([sys.executable, "-m", "input_design_ros.cli", "identify", str(bag), "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert np.array(out["A"]).shape == (6, 6) and out["pairing"]

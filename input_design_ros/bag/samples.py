@@ -6,7 +6,10 @@ the nodes use (the log time standing for the node's clock) into the same
 :class:`~input_design_ros.session.IdentificationSession`; the signals, trim and limits come
 from the params file where it gives them and from the bag's recorded ``aircraft/plant_info``
 otherwise.  So ``identify BAG`` reaches the estimate the identifier published live.
-Decoding the JointState bytes needs the ROS message modules (imported when called).
+A field plant's bag (its plant_info reports a ``field_shape``) is read from its images on
+``aircraft/field`` the way the identifier reads them live: values in row-major order, unnamed,
+into the same session (streaming DMDc above 1000 states with ``model: auto``).
+Decoding the message bytes needs the ROS message modules (imported when called).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 import yaml
 
 from ..config import resolve, session_settings, with_plant_info
+from ..fields import field_shape, image_values, with_field_names
 from ..pairing import SampleFeed, SamplePairer, Settled
 from ..parameters import IDENTIFIER
 from ..session import IdentificationSession
@@ -27,6 +31,7 @@ from .errors import BagError
 from .reader import BagReader, decode
 
 STATE_TOPIC = "/aircraft/state"
+FIELD_TOPIC = "/aircraft/field"  # a field plant's state (32FC1 images)
 INPUT_TOPIC = "/aircraft/applied_controls"
 PLANT_INFO_TOPIC = "/aircraft/plant_info"
 MODEL_TOPIC = "/input_design/model"
@@ -45,6 +50,7 @@ class BagSamples:
     last_state: np.ndarray | None = None
     last_input: np.ndarray | None = None
     stamps_ns: list[int] = field(default_factory=list)
+    rejected_fields: int = 0  # images of the wrong encoding or size
 
 
 def _topic(name: str) -> str:
@@ -72,17 +78,20 @@ def read_samples(path: str | Path, params: Mapping[str, Any] | None = None, stat
     state_topic, input_topic = _topic(state_topic), _topic(input_topic)
     with BagReader(path) as reader:
         topics = {t.name for t in reader.topics}
+        info = recorded_plant_info(reader) if PLANT_INFO_TOPIC in topics else None
+        is_field = field_shape(info) is not None and state_topic == STATE_TOPIC
+        if is_field:
+            state_topic = FIELD_TOPIC  # the state of a field plant is its image
         for t in (state_topic, input_topic):
             if t not in topics:
                 raise BagError(f"{path} has no topic {t} (it has {', '.join(sorted(topics)) or 'none'}); "
                                f"choose topics with --state-topic/--input-topic")
-        info = recorded_plant_info(reader) if PLANT_INFO_TOPIC in topics else None
         merged = resolve(with_plant_info(dict(params or {}), info), IDENTIFIER)
         if state_names:
             merged["state_names"] = list(state_names)
         if control_names:
             merged["control_names"] = list(control_names)
-        merged = with_plant_info(merged, info)
+        merged = with_field_names(with_plant_info(merged, info), info)
         session = IdentificationSession(session_settings(merged))
         s = session.settings
         pairer = SamplePairer(s.dt, s.n, s.m, tolerance=merged["pairing.tolerance"],
@@ -90,10 +99,18 @@ def read_samples(path: str | Path, params: Mapping[str, Any] | None = None, stat
         out = BagSamples(session, pairer.counts, info, merged)
         feed = SampleFeed(session, pairer)
         for msg in reader.messages(topics=[state_topic, input_topic]):
-            js = decode(msg)
-            stamp = int(js.header.stamp.sec) * 1_000_000_000 + int(js.header.stamp.nanosec)
-            offer = feed.state if msg.topic == state_topic else feed.input
-            result = offer(stamp, list(js.name), list(js.position), msg.log_time_ns)
+            m = decode(msg)
+            stamp = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+            if msg.topic == state_topic and is_field:
+                try:
+                    values = image_values(m.encoding, m.height, m.width, m.step, m.is_bigendian, m.data)
+                except ValueError:
+                    out.rejected_fields += 1
+                    continue
+                result = feed.state(stamp, None, values.reshape(-1), msg.log_time_ns)
+            else:
+                offer = feed.state if msg.topic == state_topic else feed.input
+                result = offer(stamp, list(m.name), list(m.position), msg.log_time_ns)
             if not isinstance(result, str):
                 _settle(out, result)
     return out

@@ -22,6 +22,8 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..fields import FIELD_ENCODING, image_values
+
 # Topic names, relative so a namespace or a remap moves them.
 STATE = "aircraft/state"
 APPLIED = "aircraft/applied_controls"
@@ -96,7 +98,6 @@ def figures(stamp_ns: int, values: Mapping[str, float]) -> JointState:
 
 
 # -- fields ------------------------------------------------------------------------------------
-FIELD_ENCODING = "32FC1"
 
 
 def field_image(stamp_ns: int, field: np.ndarray, frame_id: str = "field") -> Image:
@@ -115,13 +116,8 @@ def field_image(stamp_ns: int, field: np.ndarray, frame_id: str = "field") -> Im
 def image_field(msg: Image) -> tuple[int, np.ndarray]:
     """(stamp_ns, field (rows, cols) float64) of a 32FC1 image; ValueError naming what is wrong
     (encoding, size, row padding is skipped)."""
-    if msg.encoding != FIELD_ENCODING:
-        raise ValueError(f"field image encoding is {msg.encoding!r}, expected {FIELD_ENCODING}")
-    rows, cols, step = int(msg.height), int(msg.width), int(msg.step)
-    if step < 4 * cols or len(msg.data) != rows * step:
-        raise ValueError(f"field image {rows} x {cols} with step {step} has {len(msg.data)} bytes")
-    raw = np.frombuffer(msg.data, dtype=">f4" if msg.is_bigendian else "<f4", count=rows * step // 4)
-    return from_time(msg.header.stamp), raw.reshape(rows, step // 4)[:, :cols].astype(float)
+    field = image_values(msg.encoding, msg.height, msg.width, msg.step, msg.is_bigendian, msg.data)
+    return from_time(msg.header.stamp), field
 
 
 def field_array(field: np.ndarray) -> Float32MultiArray:
