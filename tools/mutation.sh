@@ -2,10 +2,23 @@
 # Mutation testing of the numerical core with mutmut (not part of CI: minutes of CPU per module).
 #
 #   tools/mutation.sh                     identification.py, dmdc.py, design/baselines.py
-#   tools/mutation.sh --with-design       ... and design/ccp.py, problem.py, planner.py, solvers.py
+#   tools/mutation.sh --with-design       ... and design/ccp.py, problem.py, planner.py, solvers.py, trinv.py
 #   tools/mutation.sh FILE.py ...         only these files (paths under input_design_ros/)
 #   tools/mutation.sh --only GLOB ...     only the mutants whose names match (fnmatch; repeatable),
 #                                         e.g. --only 'input_design_ros.dmdc.*'
+#   tools/mutation.sh --sample N [--seed S] FILE.py ...
+#                                         a uniform random sample of N of the generated mutants
+#                                         (of those matching --only, if given), drawn with seed S
+#                                         (default 12); prints the killed fraction with a 95 %
+#                                         Wilson interval, per module and overall
+#
+# Sampling: mutmut generates every mutant and records which tests reach which function; the
+# sample is then a fixed-seed random.Random(S).sample of the sorted mutant names, run in
+# chunks of MUTATION_CHUNK (default 40) in the sample's order. Each chunk is a uniform sample
+# in itself, so when MUTATION_TIMEOUT runs out between or inside a chunk, the run stops and
+# scores only the chunks that finished (a chunk cut short is dropped whole: mutmut runs the
+# fast mutants first, so a partial chunk would bias the estimate). The same N and S give the
+# same names; a smaller N with the same S gives a prefix of a larger one.
 #
 # Environment: MUTATION_DIR (scratch copy of the tree, default /tmp/input-design-mutation),
 # MUTATION_JOBS (parallel workers, default 1: the machine is shared), MUTATION_TIMEOUT (s, whole
@@ -25,24 +38,36 @@ LIMIT="${MUTATION_TIMEOUT:-3600}"
 
 CORE=(identification.py dmdc.py design/baselines.py)
 # design/ is being rewritten; these join the run with --with-design once their tests settle.
-DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py)
+DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py design/trinv.py)
 # The fast tests that guard the core: no ROS graph, no JSBSim, no CLI subprocesses.
 TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
        test/test_properties.py)
-DESIGN_TESTS=(test/test_design.py)
+# test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
+DESIGN_TESTS=(test/test_design.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py)
 
 files=()
 only=()
+sample=0
+seed=12
+with_design=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --with-design) files+=("${CORE[@]}" "${DESIGN[@]}"); TESTS+=("${DESIGN_TESTS[@]}") ;;
+    --with-design) files+=("${CORE[@]}" "${DESIGN[@]}"); with_design=1 ;;
     --only) only+=("$2"); shift ;;
-    -h|--help) sed -n 2,19p "$0"; exit 0 ;;
+    --sample) sample="$2"; shift ;;
+    --seed) seed="$2"; shift ;;
+    -h|--help) sed -n 2,31p "$0"; exit 0 ;;
     *) files+=("$1") ;;
   esac
   shift
 done
 if [[ ${#files[@]} -eq 0 ]]; then files=("${CORE[@]}"); fi
+# The design tests join whenever a design/ module other than baselines.py is mutated.
+for f in "${files[@]}"; do
+  if [[ " ${DESIGN[*]} " == *" $f "* ]]; then with_design=1; fi
+done
+if [[ $with_design -eq 1 ]]; then TESTS+=("${DESIGN_TESTS[@]}"); fi
+[[ "$sample" =~ ^[0-9]+$ && "$seed" =~ ^-?[0-9]+$ ]] || { echo "--sample and --seed take integers" >&2; exit 2; }
 sel=()
 for t in "${TESTS[@]}"; do
   if [[ -e "$ROOT/$t" ]]; then sel+=("$t"); else echo "note: $t not in this tree, not used" >&2; fi
@@ -76,11 +101,59 @@ cd "$WORK"
 export AMENT_PREFIX_PATH="$VENV" RMW_IMPLEMENTATION=rmw_fastrtps_cpp OMP_NUM_THREADS=1 \
   OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 status=0
-nice -n 19 timeout "$LIMIT" "$VENV/bin/mutmut" run --max-children "$JOBS" "${only[@]}" >"$WORK/run.log" 2>&1 || status=$?
-"$VENV/bin/mutmut" results --all true >"$WORK/results.txt" 2>&1 || true
-grep -E ': (survived|no tests|timeout|suspicious)' "$WORK/results.txt" >"$WORK/survivors.txt" || true
-"$VENV/bin/python" - "$WORK/results.txt" <<'PY'
-import collections, json, sys
+if [[ $sample -eq 0 ]]; then
+  nice -n 19 timeout "$LIMIT" "$VENV/bin/mutmut" run --max-children "$JOBS" "${only[@]}" >"$WORK/run.log" 2>&1 || status=$?
+  "$VENV/bin/mutmut" results --all true >"$WORK/results.txt" 2>&1 || true
+  : >"$WORK/sample.txt"
+else
+  start=$SECONDS
+  # Generate the mutants and record which tests reach what: a run filtered to a name that
+  # matches nothing stops (mutmut's "nothing matches") right after the stats are saved.
+  nice -n 19 timeout "$LIMIT" "$VENV/bin/mutmut" run --max-children "$JOBS" "no-such-mutant" >"$WORK/generate.log" 2>&1 || true
+  [[ -s mutants/mutmut-stats.json ]] || { cat "$WORK/generate.log" >&2; echo "mutmut did not generate mutants" >&2; exit 1; }
+  "$VENV/bin/mutmut" results --all true >"$WORK/results-all.txt" 2>&1 || true
+  "$VENV/bin/python" - "$WORK/results-all.txt" "$sample" "$seed" "${only[@]}" >"$WORK/sample.txt" <<'PY'
+import fnmatch, random, sys
+path, n, seed, globs = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
+names = sorted({line.strip().rpartition(": ")[0] for line in open(path) if "__mutmut_" in line})
+if globs:
+    names = [x for x in names if any(x == g or fnmatch.fnmatch(x, g) for g in globs)]
+pick = random.Random(seed).sample(names, min(n, len(names)))
+print(f"# population {len(names)} seed {seed}", file=sys.stderr)
+print("\n".join(pick))
+PY
+  mapfile -t picked <"$WORK/sample.txt"
+  chunk="${MUTATION_CHUNK:-40}"
+  : >"$WORK/sample-done.txt"
+  : >"$WORK/run.log"
+  for ((i = 0; i < ${#picked[@]}; i += chunk)); do
+    left=$((LIMIT - (SECONDS - start)))
+    if [[ $left -le 0 ]]; then status=124; break; fi
+    part=("${picked[@]:i:chunk}")
+    cs=$SECONDS
+    if nice -n 19 timeout "$left" "$VENV/bin/mutmut" run --max-children "$JOBS" "${part[@]}" >>"$WORK/run.log" 2>&1; then
+      printf '%s\n' "${part[@]}" >>"$WORK/sample-done.txt"
+      echo "chunk $((i / chunk + 1)): ${#part[@]} mutants in $((SECONDS - cs)) s" >&2
+    else
+      status=$?
+      echo "chunk $((i / chunk + 1)) did not finish (exit $status); scoring the $(wc -l <"$WORK/sample-done.txt") mutants of the chunks before it" >&2
+      break
+    fi
+  done
+  "$VENV/bin/mutmut" results --all true >"$WORK/results-all.txt" 2>&1 || true
+  # Only the finished chunks count; the rest of the population stays "not checked".
+  "$VENV/bin/python" - "$WORK/results-all.txt" "$WORK/sample-done.txt" >"$WORK/results.txt" <<'PY'
+import sys
+done = set(open(sys.argv[2]).read().split())
+for line in open(sys.argv[1]):
+    name, sep, verdict = line.strip().rpartition(": ")
+    if sep and "__mutmut_" in name:
+        print(f"{name}: {verdict if name in done else 'not checked'}")
+PY
+fi
+grep -E ': (survived|no tests|timeout|suspicious|segfault)' "$WORK/results.txt" | grep -v ': timeout' >"$WORK/survivors.txt" || true
+"$VENV/bin/python" - "$WORK/results.txt" "$WORK/sample.txt" <<'PY'
+import collections, json, math, sys
 counts = collections.Counter()
 per_file = collections.defaultdict(collections.Counter)
 for line in open(sys.argv[1]):
@@ -89,14 +162,39 @@ for line in open(sys.argv[1]):
         continue
     counts[verdict] += 1
     per_file[name.split(".x")[0].split("ǁ")[0]][verdict] += 1
-# Not checked: outside --only, or the run hit its time limit.  A timeout counts as killed
-# (the mutant made the tests hang, which a real run would notice).
-total = sum(n for v, n in counts.items() if v != "not checked")
-killed = counts["killed"] + counts["timeout"]
-print(json.dumps({"checked": total, "not_checked": counts["not checked"], "killed": counts["killed"],
-                  "timeout": counts["timeout"], "survived": counts["survived"], "no_tests": counts["no tests"],
-                  "score": round(killed / total, 4) if total else None,
-                  "per_module": {k: dict(v) for k, v in sorted(per_file.items())}}, indent=1))
+sampled = any(line.strip() for line in open(sys.argv[2]))
+
+
+def wilson(k, n, z=1.959964):
+    """95 % Wilson score interval for a binomial proportion k/n."""
+    if n == 0:
+        return None
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(centre - half, 4), round(centre + half, 4)]
+
+
+def summary(c):
+    # Not checked: outside --only or the sample, or the run hit its time limit.  A timeout
+    # counts as killed (the mutant made the tests hang, which a real run would notice); "no
+    # tests" (no selected test reaches the function) counts as surviving.
+    total = sum(n for v, n in c.items() if v != "not checked")
+    killed = c["killed"] + c["timeout"]
+    out = {"checked": total, "killed": killed, "timeout": c["timeout"], "survived": c["survived"],
+           "no_tests": c["no tests"], "score": round(killed / total, 4) if total else None}
+    if sampled:
+        out["wilson95"] = wilson(killed, total)
+    else:
+        out["not_checked"] = c["not checked"]
+    return out
+
+
+report = summary(counts)
+report["per_module"] = {k: summary(v) if sampled else dict(v) for k, v in sorted(per_file.items())}
+if sampled:
+    report["population"] = {k: sum(v.values()) for k, v in sorted(per_file.items())}
+print(json.dumps(report, indent=1))
 PY
 echo "survivors: $WORK/survivors.txt (show one: cd $WORK && $VENV/bin/mutmut show NAME)"
 exit "$status"
