@@ -18,7 +18,7 @@
 # in itself, so when MUTATION_TIMEOUT runs out between or inside a chunk, the run stops and
 # scores only the chunks that finished (a chunk cut short is dropped whole: mutmut runs the
 # fast mutants first, so a partial chunk would bias the estimate). The same N and S give the
-# same names; a smaller N with the same S gives a prefix of a larger one.
+# same names (for the same tree and mutmut version).
 #
 # Environment: MUTATION_DIR (scratch copy of the tree, default /tmp/input-design-mutation),
 # MUTATION_JOBS (parallel workers, default 1: the machine is shared), MUTATION_TIMEOUT (s, whole
@@ -43,7 +43,7 @@ DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py desi
 TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
        test/test_properties.py)
 # test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
-DESIGN_TESTS=(test/test_design.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py)
+DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py)
 
 files=()
 only=()

@@ -1,0 +1,155 @@
+"""Promises of design/ that the sampled mutation run (docs/mutation.md) found unguarded.
+
+Each test checks a documented behaviour against a small system worked out by hand (or an
+independent computation), never against the planner's own output.
+"""
+
+import numpy as np
+import pytest
+
+from input_design_ros.design import ccp, planner
+from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
+from input_design_ros.design.planner import PlanSettings, plan_inputs
+from input_design_ros.design.problem import DesignProblem, DesignSpec
+from input_design_ros.design.trinv import _band_matvec
+from input_design_ros.identification import Scaling, SufficientStats
+from input_design_ros.plants.linear import LinearPlant
+
+from test_design_solver import design_problem, true_objective
+
+A1, B1 = np.array([[0.5]]), np.array([[1.0]])  # x_{t+1} = 0.5 x_t + u_t
+
+
+def scalar_problem(H=3, **spec_kw):
+    spec = DesignSpec(horizon=H, u_min=-np.ones(1), u_max=np.ones(1), delta_max=2 * np.ones(1), **spec_kw)
+    return DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.zeros(1), spec)
+
+
+def two_state_fit(seed=0, k=40):
+    A = np.diag([0.9, 0.5])
+    B = np.array([[1.0], [0.5]])
+    plant = LinearPlant(A, B, noise_std=0.05, seed=seed)
+    U = np.random.default_rng(seed).uniform(-1, 1, (1, k))
+    X = [plant.reset()]
+    for t in range(k):
+        X.append(plant.step(U[:, t]))
+    X = np.array(X).T
+    stats = SufficientStats.from_data(X, U)
+    return stats.fit(), stats, X, U
+
+
+@pytest.mark.parametrize("side", ["x_max", "x_min"])
+def test_a_state_bound_on_one_side_only_is_enforced(side):
+    # beta = 0: no margin. Full input (+1 or -1) from x0 = 0 gives x = 1, 1.5, 1.75 in size,
+    # so against a bound of 0.5 the worst violation is 1.25 (at step 3).
+    sign = 1.0 if side == "x_max" else -1.0
+    p = scalar_problem(beta=0.0, **{side: np.array([0.5 * sign])})
+    v = np.full(3, sign)
+    np.testing.assert_allclose(p.states(v)[:, 0], sign * np.array([0.0, 1.0, 1.5, 1.75]))
+    assert p.constraints.violation(v) == pytest.approx(1.25)
+    assert p.constraints.violation(np.zeros(3)) == 0.0
+    assert p.constraints.violation(-v) == 0.0  # the other side has no bound
+
+
+def test_an_lp_plan_that_never_makes_w_invertible_says_so_with_a_usable_status():
+    # Two new columns cannot make a 3 x 3 information matrix from zero invertible.
+    spec = DesignSpec(horizon=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1))
+    p = DesignProblem(np.diag([0.9, 0.5]), np.array([[1.0], [0.5]]), 0.01, np.zeros((3, 3)),
+                      np.zeros(2), np.zeros(1), spec)
+    res = plan_ccp(p, "lp")
+    assert res.status in USABLE
+    assert "non-singular" in res.message
+    assert res.objective == np.inf
+
+
+def test_invalid_data_hold_the_box_centre_when_the_last_input_is_not_a_number():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=4, u_min=np.array([1.0]), u_max=np.array([3.0]),
+                            delta_max=np.array([0.5]), dt=0.1)
+    x0 = np.array([np.nan, 0.0])  # unusable data: no model-based plan
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), x0, np.array([np.nan]), settings)
+    assert plan.status == "invalid" and not plan.feasible
+    np.testing.assert_array_equal(plan.u, np.full((4, 1), 2.0))
+    # A finite last input outside the box ramps in at the slew limit: 5 -> 4.5, 4, 3.5, 3.
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), x0, np.array([5.0]), settings)
+    np.testing.assert_allclose(plan.u[:, 0], [4.5, 4.0, 3.5, 3.0])
+
+
+def test_an_unknown_sdp_solver_is_named_with_the_choices():
+    with pytest.raises(ValueError, match=r"^unknown sdp_solver 'mosek'; choose from ipm, clarabel$"):
+        plan_ccp(scalar_problem(), "sdp", sdp_solver="mosek")
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_sdp_stops_at_the_first_relative_decrease_below_tol(seed):
+    # The objective here is ~1e-2 (normalised tr Gamma), so a rule that mixed up relative and
+    # absolute decrease would stop at a different iterate.
+    problem = design_problem(seed)[0]
+    tol = 1e-3
+    res = plan_ccp(problem, "sdp", max_iters=50, tol=tol)
+    h = np.array(res.history)
+    assert res.status == "optimal" and h.size >= 3
+    drops = (h[:-1] - h[1:]) / h[:-1]
+    assert np.all(drops[:-1] > tol) and 0 <= drops[-1] <= tol
+    assert h[-1] == pytest.approx(true_objective(problem, res.u.reshape(-1)), rel=1e-9)
+
+
+def test_band_matvec_multiplies_by_the_symmetric_banded_matrix():
+    rng = np.random.default_rng(3)
+    for n, bw in [(7, 0), (7, 1), (9, 3), (5, 4)]:
+        D = rng.normal(size=(n, n))
+        D = np.triu(np.tril(D + D.T, bw), -bw)
+        ab = np.zeros((bw + 1, n))  # LAPACK upper banded storage: ab[bw + i - j, j] = D[i, j]
+        for i in range(n):
+            for j in range(i, min(n, i + bw + 1)):
+                ab[bw + i - j, j] = D[i, j]
+        x = rng.normal(size=n)
+        np.testing.assert_allclose(_band_matvec(ab, x), D @ x, rtol=1e-12, atol=1e-12)
+
+
+def test_warm_up_plans_with_the_method_it_is_given(monkeypatch):
+    # The warm-up is there to run the solvers once; an invalid or fallback plan would not.
+    seen = []
+    real = planner.plan_inputs
+
+    def recording(method, fit, W_past, scaling, x0, u_prev, settings, **kw):
+        plan = real(method, fit, W_past, scaling, x0, u_prev, settings, **kw)
+        seen.append((method, plan, settings))
+        return plan
+
+    monkeypatch.setattr(planner, "plan_inputs", recording)
+    assert planner.warm_up("sdp", starts=("prbs",)) > 0
+    (method, plan, settings), = seen
+    assert method == "sdp" and settings.starts == ("prbs",)
+    assert plan.status in USABLE and plan.feasible and np.isfinite(plan.objective)
+    assert plan.u.shape == (4, 1) and np.all(np.abs(plan.u) <= 1.0)
+
+
+def test_the_sinusoid_start_is_a_sinusoid_within_the_slew_limit():
+    # A slow enough sinusoid is never touched by the slew limiter: after the ramp-in from the
+    # last input it keeps the recurrence u[t+1] + u[t-1] = 2 cos(w) u[t] + const exactly.
+    m, H = 2, 60
+    spec = DesignSpec(horizon=H, u_min=-np.ones(m), u_max=np.ones(m), delta_max=0.2 * np.ones(m))
+    p = DesignProblem(0.5 * np.eye(2), np.eye(2), 0.01, np.eye(4), np.zeros(2), np.zeros(m), spec)
+    for seed in range(5):
+        u = sinusoid_start(p, np.random.default_rng(seed)).reshape(H, m)
+        assert np.all(np.abs(np.diff(np.vstack([np.zeros(m), u]), axis=0)) <= 0.2 + 1e-12)
+        for j in range(m):
+            x = u[15:, j]
+            M = np.column_stack([x[1:-1], np.ones(x.size - 2)])
+            coef = np.linalg.lstsq(M, x[2:] + x[:-2], rcond=None)[0]
+            assert np.max(np.abs(M @ coef - x[2:] - x[:-2])) < 1e-9
+            assert np.ptp(x) > 0.1  # a sinusoid, not a constant
+
+
+def test_an_improving_iterate_at_the_deadline_is_kept(monkeypatch):
+    # The SDP step reports the deadline with a feasible iterate better than the start: the
+    # planner returns that iterate (status deadline), not the start.
+    problem = design_problem(0)[0]
+    better = plan_ccp(problem, "sdp").u.reshape(-1)
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: (ccp.DEADLINE, better.copy()))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == ccp.DEADLINE
+    np.testing.assert_allclose(res.u.reshape(-1), better, atol=1e-12)
+    assert len(res.history) == 2
+    assert res.history[-1] == pytest.approx(true_objective(problem, better), rel=1e-9)
