@@ -6,6 +6,7 @@ independent computation), never against the planner's own output.
 
 import numpy as np
 import pytest
+from test_design_solver import design_problem, true_objective
 
 from input_design_ros.design import ccp, planner
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
@@ -14,8 +15,6 @@ from input_design_ros.design.problem import DesignProblem, DesignSpec
 from input_design_ros.design.trinv import _band_matvec
 from input_design_ros.identification import Scaling, SufficientStats
 from input_design_ros.plants.linear import LinearPlant
-
-from test_design_solver import design_problem, true_objective
 
 A1, B1 = np.array([[0.5]]), np.array([[1.0]])  # x_{t+1} = 0.5 x_t + u_t
 
