@@ -4,6 +4,9 @@ Each test checks a documented behaviour against a small system worked out by han
 independent computation), never against the planner's own output.
 """
 
+import dataclasses
+import time
+
 import numpy as np
 import pytest
 from test_design_solver import design_problem, true_objective
@@ -12,7 +15,7 @@ from input_design_ros.design import ccp, planner
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
 from input_design_ros.design.planner import PlanSettings, plan_inputs
 from input_design_ros.design.problem import DesignProblem, DesignSpec
-from input_design_ros.design.trinv import _band_matvec
+from input_design_ros.design.trinv import _band_matvec, _max_step, _pairs
 from input_design_ros.identification import Scaling, SufficientStats
 from input_design_ros.plants.linear import LinearPlant
 
@@ -152,3 +155,46 @@ def test_an_improving_iterate_at_the_deadline_is_kept(monkeypatch):
     np.testing.assert_allclose(res.u.reshape(-1), better, atol=1e-12)
     assert len(res.history) == 2
     assert res.history[-1] == pytest.approx(true_objective(problem, better), rel=1e-9)
+
+
+@pytest.mark.parametrize("method, solver", [("sdp", "ipm"), ("sdp", "clarabel"), ("lp", "ipm"), ("fw", "ipm")])
+def test_a_deadline_that_never_comes_changes_nothing(method, solver):
+    # An hour away: the solvers get a finite time limit that never binds.
+    problem = design_problem(2, H=10)[0]
+    free = plan_ccp(problem, method, sdp_solver=solver)
+    timed = plan_ccp(problem, method, sdp_solver=solver, deadline=time.perf_counter() + 3600.0)
+    assert free.status == timed.status == "optimal"
+    np.testing.assert_allclose(timed.u, free.u, atol=1e-9)
+
+
+def test_pairs_finds_each_row_and_its_exact_negative():
+    rng = np.random.default_rng(5)
+    r = rng.normal(size=(4, 6))
+    A = np.vstack([r[0], r[1], -r[0], r[2], -r[1], r[3], -1.0000001 * r[3]])  # the last: not exact
+    i, j = _pairs(A, np.zeros(A.shape[0]))
+    found = {frozenset(p) for p in zip(i.tolist(), j.tolist())}
+    assert found == {frozenset((0, 2)), frozenset((1, 4))}
+    for a, b in zip(i, j):
+        np.testing.assert_array_equal(A[b], -A[a])
+    assert _pairs(np.zeros((0, 3)), np.zeros(0))[0].size == 0
+
+
+def test_max_step_is_the_largest_step_to_the_boundary_up_to_one():
+    x = np.array([1.0, 2.0, 0.5])
+    assert _max_step(x, np.array([0.0, 1.0, 2.0])) == 1.0  # no component decreases
+    assert _max_step(x, np.array([-4.0, 1.0, -0.25])) == 0.25  # x0 + 0.25 * -4 = 0
+    assert _max_step(x, np.array([-0.5, -0.5, -0.1])) == 1.0  # the boundary is beyond a = 1
+
+
+def test_the_multisine_band_starts_at_one_over_the_horizon_by_default():
+    # README: f_min defaults to 1 / horizon. With dt = 2 s a default of dt / H (or anything
+    # other than 1 / (H dt)) leaves out the lowest harmonics.
+    H, dt = 30, 2.0
+    s = PlanSettings(horizon_steps=H, u_min=-np.ones(2), u_max=np.ones(2), delta_max=np.ones(2), dt=dt)
+    default = planner.baseline_inputs("multisine", s, np.zeros(2), 2, seed=1)
+    explicit = planner.baseline_inputs("multisine", dataclasses.replace(s, f_min=1.0 / (H * dt)),
+                                       np.zeros(2), 2, seed=1)
+    np.testing.assert_array_equal(default, explicit)
+    higher = planner.baseline_inputs("multisine", dataclasses.replace(s, f_min=3.0 / (H * dt)),
+                                     np.zeros(2), 2, seed=1)
+    assert np.max(np.abs(default - higher)) > 0.1
