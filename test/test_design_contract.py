@@ -5,17 +5,21 @@ independent computation), never against the planner's own output.
 """
 
 import dataclasses
+import json
+import re
 import time
+import types
 
+import clarabel
 import numpy as np
 import pytest
 from test_design_solver import design_problem, true_objective
 
-from input_design_ros.design import ccp, planner
+from input_design_ros.design import ccp, planner, solvers
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
 from input_design_ros.design.planner import PlanSettings, plan_inputs
 from input_design_ros.design.problem import DesignProblem, DesignSpec
-from input_design_ros.design.trinv import _band_matvec, _max_step, _pairs
+from input_design_ros.design.trinv import TraceInverseIPM, _band_matvec, _max_step, _pairs
 from input_design_ros.identification import Scaling, SufficientStats
 from input_design_ros.plants.linear import LinearPlant
 
@@ -198,3 +202,109 @@ def test_the_multisine_band_starts_at_one_over_the_horizon_by_default():
     higher = planner.baseline_inputs("multisine", dataclasses.replace(s, f_min=3.0 / (H * dt)),
                                      np.zeros(2), 2, seed=1)
     assert np.max(np.abs(default - higher)) > 0.1
+
+
+def test_only_the_state_rows_are_lazy():
+    # LinearConstraints.lazy marks the state-bound rows (and nothing else): slew and trim rows
+    # are in every solve from the start.
+    p = scalar_problem(beta=0.0, x_max=np.array([0.5]), x_min=np.array([-0.5]), trim_return=(0,),
+                       trim_return_tol=np.array([0.2]))
+    c = p.constraints
+    state = np.array([lab.startswith("x0<=max") or lab.startswith("x0>=min") for lab in c.labels])
+    assert state.any() and (~state).any()
+    np.testing.assert_array_equal(c.lazy, state)
+
+
+def test_a_trim_return_with_tolerance_admits_the_whole_band():
+    # x_3 = 0.25 u_0 + 0.5 u_1 + u_2 from x_0 = 0 must end within 0.2 of 0.
+    p = scalar_problem(trim_return=(0,), trim_return_tol=np.array([0.2]))
+    for u2, worst in [(-0.1, 0.0), (0.1, 0.0), (-0.2, 0.0), (0.3, 0.1), (-0.5, 0.3)]:
+        assert p.constraints.violation(np.array([0.0, 0.0, u2])) == pytest.approx(worst, abs=1e-12)
+
+
+def test_onto_equalities_is_the_least_norm_correction():
+    # Terminal hold (u_2 = u_1) and a pinned input: the result meets every equality and moves
+    # v only within the row space of the equalities (the pseudo-inverse projection).
+    spec = DesignSpec(horizon=3, u_min=np.array([-1.0, 0.3]), u_max=np.array([1.0, 0.3]),
+                      delta_max=np.ones(2), terminal_input_hold=True)
+    p = DesignProblem(0.5 * np.eye(2), np.eye(2), 0.01, np.eye(4), np.zeros(2), np.array([0.0, 0.3]), spec)
+    v = np.random.default_rng(1).uniform(-1, 1, p.nv)
+    w = TraceInverseIPM(p.constraints).onto_equalities(v)
+    assert w[4] == pytest.approx(w[2]) and w[5] == pytest.approx(w[3])  # u_2 = u_1
+    np.testing.assert_allclose(w[1::2], 0.3)  # the pinned input
+    # Independent: project v onto {u_2 = u_1, pinned = 0.3} with the pseudo-inverse.
+    Aeq = np.zeros((5, 6))
+    Aeq[0, [4, 2]] = 1, -1
+    Aeq[1, [5, 3]] = 1, -1
+    Aeq[2:, [1, 3, 5]] = np.eye(3)
+    beq = np.array([0, 0, 0.3, 0.3, 0.3])
+    np.testing.assert_allclose(w, v - np.linalg.pinv(Aeq) @ (Aeq @ v - beq), atol=1e-12)
+
+
+def test_plan_to_dict_holds_every_field_under_its_own_name():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=5, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    plan = plan_inputs("prbs", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    d = plan.to_dict()
+    assert set(d) == {f.name for f in dataclasses.fields(plan)}
+    for f in dataclasses.fields(plan):
+        value = getattr(plan, f.name)
+        assert d[f.name] == (value.tolist() if isinstance(value, np.ndarray) else value)
+    json.dumps(d)
+
+
+def test_a_baseline_that_breaks_a_state_bound_says_by_how_much():
+    fit, stats, X, U = two_state_fit()
+    # Bounds the data's own states break: the PRBS (full +-1 steps) runs through them.
+    settings = PlanSettings(horizon_steps=20, u_min=-np.ones(1), u_max=np.ones(1), delta_max=2 * np.ones(1),
+                            dt=0.1, x_min=np.array([-0.5, -5.0]), x_max=np.array([0.5, 5.0]), beta=0.0)
+    plan = plan_inputs("prbs", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    assert not plan.feasible
+    assert np.max(np.abs(plan.x[:, 0])) > 0.5
+    m = re.fullmatch(r"breaks a state/terminal constraint by (\S+) \(normalised\)", plan.message)
+    assert m and float(m.group(1)) == pytest.approx(np.max(np.abs(plan.x[1:, 0])) - 0.5, rel=1e-2)
+
+
+def test_finish_clips_a_plan_into_the_box_on_both_sides():
+    p = scalar_problem()
+    res = ccp._finish(p, "sdp", "optimal", np.array([-1.0 - 1e-9, 0.2, 1.0 + 1e-9]), 1, time.perf_counter(), [])
+    np.testing.assert_array_equal(res.u[:, 0], [-1.0, 0.2, 1.0])
+
+
+def test_a_clarabel_time_limit_is_reported_as_the_deadline(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    sdp = solvers.SchurSDP(problem, problem.constraints)
+
+    class OutOfTime:
+        def __init__(self, *args):
+            pass
+
+        def solve(self):
+            return types.SimpleNamespace(status=clarabel.SolverStatus.MaxTime, x=np.zeros(1000))
+
+    monkeypatch.setattr(solvers.clarabel, "DefaultSolver", OutOfTime)
+    C, L = problem.lmi_affine(problem.z_new(problem.hold_plan()))
+    assert sdp.solve(C, L, deadline=time.perf_counter() + 3600.0) == (ccp.DEADLINE, None)
+
+
+@pytest.mark.parametrize("method", ["lp", "fw", "sdp"])
+def test_a_deadline_after_the_first_step_returns_that_step(method, monkeypatch):
+    # The clock is replaced: "past the deadline" becomes true once the first step has been
+    # solved, so the planner must stop at the top of its second iteration.
+    problem = design_problem(4, H=10)[0]
+    one = plan_ccp(problem, method, max_iters=1)
+    stepped = []
+
+    def counted(real):
+        def solve(self, *args):
+            out = real(self, *args)
+            stepped.append(1)
+            return out
+        return solve
+
+    cls = ccp.SDPStep if method == "sdp" else ccp.LazyLP
+    monkeypatch.setattr(cls, "solve", counted(cls.solve))
+    monkeypatch.setattr(ccp, "past", lambda deadline: deadline is not None and bool(stepped))
+    res = plan_ccp(problem, method, deadline=time.perf_counter() + 3600.0)
+    assert res.status == ccp.DEADLINE and res.iterations == 1
+    np.testing.assert_allclose(res.u, one.u, atol=1e-12)
