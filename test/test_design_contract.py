@@ -13,12 +13,13 @@ import types
 import clarabel
 import numpy as np
 import pytest
+from test_design import random_case
 from test_design_solver import design_problem, true_objective
 
 from input_design_ros.design import ccp, planner, solvers
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
-from input_design_ros.design.planner import PlanSettings, plan_inputs
-from input_design_ros.design.problem import DesignProblem, DesignSpec
+from input_design_ros.design.planner import PlanSettings, baseline_inputs, build_problem, plan_inputs
+from input_design_ros.design.problem import DesignProblem, DesignSpec, InfeasibleDesign
 from input_design_ros.design.trinv import TraceInverseIPM, _band_matvec, _max_step, _pairs
 from input_design_ros.identification import Scaling, SufficientStats
 from input_design_ros.plants.linear import LinearPlant
@@ -308,3 +309,47 @@ def test_a_deadline_after_the_first_step_returns_that_step(method, monkeypatch):
     res = plan_ccp(problem, method, deadline=time.perf_counter() + 3600.0)
     assert res.status == ccp.DEADLINE and res.iterations == 1
     np.testing.assert_allclose(res.u, one.u, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [8, 9])
+def test_a_planner_out_of_time_returns_the_best_start_even_when_it_is_a_baseline(seed):
+    # Seeds where the PRBS (8) or the random signal (9) is a better start than the sinusoid,
+    # so dropping the baseline starts shows.
+    fit, stats, scaling, X, U, settings, _ = random_case(seed, H=20)
+    problem = build_problem(fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings)
+    starts = [scaling.u(baseline_inputs(b, settings, U[:, -1], fit.m, settings.seed).T).T.reshape(-1)
+              for b in settings.starts]
+    sinusoid = problem.objective(sinusoid_start(problem, np.random.default_rng(settings.seed)))
+    best = min(true_objective(problem, v) for v in starts if problem.constraints.violation(v) <= 1e-7)
+    assert best < sinusoid
+    plan = plan_inputs("fw", fit, stats.ZZ, scaling, X[:, -1], U[:, -1],
+                       dataclasses.replace(settings, deadline_s=1e-9))
+    assert plan.status == ccp.DEADLINE and plan.iterations == 0
+    assert plan.objective == pytest.approx(best, rel=1e-9)
+
+
+def test_bounds_narrower_than_the_margin_name_the_first_step_where_they_are():
+    # sigma_1 = sqrt(0.01) = 0.1, sigma_2 = sqrt(0.01 * 1.25) = 0.1118: with beta = 1.96 the
+    # margins are 0.196 and 0.2191, so bounds of +-0.2 first fail at step 2.
+    with pytest.raises(InfeasibleDesign, match=re.escape(
+            "state 0 bounds [-0.2, 0.2] are narrower than the uncertainty margin beta*sigma = 0.2191 at step 2")):
+        scalar_problem(x_min=np.array([-0.2]), x_max=np.array([0.2]))
+
+
+def test_an_ipm_out_of_time_at_its_start_returns_no_iterate():
+    # A deadline already passed: the start is no improvement, so there is nothing to return.
+    problem = design_problem(2, H=10)[0]
+    v0 = problem.hold_plan()
+    C, L = problem.lmi_affine(problem.z_new(v0))
+    ipm = TraceInverseIPM(problem.constraints)
+    assert ipm.solve(C, L, v0, deadline=time.perf_counter() - 1.0) == (ccp.DEADLINE, None)
+    assert ipm.solve(C, L, v0)[0] == "optimal"  # and it was not optimal already
+
+
+def test_invalid_settings_without_a_usable_slew_limit_move_into_the_box_at_once():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([3.0]),
+                            delta_max=np.array([np.nan]), dt=0.1)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], np.array([5.0]), settings)
+    assert plan.status == "invalid"
+    np.testing.assert_array_equal(plan.u, np.full((3, 1), 3.0))
