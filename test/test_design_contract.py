@@ -214,6 +214,9 @@ def test_only_the_state_rows_are_lazy():
     state = np.array([lab.startswith("x0<=max") or lab.startswith("x0>=min") for lab in c.labels])
     assert state.any() and (~state).any()
     np.testing.assert_array_equal(c.lazy, state)
+    # Full input reaches +-1, +-1.5, +-1.75 against +-0.5: every step's two rows, in order.
+    assert [lab for lab, s in zip(c.labels, state) if s] == [
+        f"x0{side} at step {t}" for t in (1, 2, 3) for side in ("<=max", ">=min")]
 
 
 def test_a_trim_return_with_tolerance_admits_the_whole_band():
@@ -353,3 +356,24 @@ def test_invalid_settings_without_a_usable_slew_limit_move_into_the_box_at_once(
     plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], np.array([5.0]), settings)
     assert plan.status == "invalid"
     np.testing.assert_array_equal(plan.u, np.full((3, 1), 3.0))
+
+
+def test_a_fallback_that_breaks_the_state_bounds_is_not_feasible():
+    # x_0 = 3 is already above x_max = 1 and x_1 >= 0.9 * 3 - 1: no plan keeps the bound.
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=4, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1),
+                            dt=0.1, x_min=np.array([-1.0, -10.0]), x_max=np.array([1.0, 10.0]), beta=0.0)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.array([3.0, 0.0]), U[:, -1], settings)
+    assert plan.status == "infeasible" and not plan.feasible
+    assert np.max(plan.x[1:, 0]) > 1.0
+
+
+def test_an_sdp_step_that_fails_first_returns_the_feasible_start(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: ("NumericalError", None))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == ccp.SOLVER_ERROR and res.iterations == 0
+    assert "SDP step: NumericalError" in res.message
+    start = sinusoid_start(problem, np.random.default_rng(0))
+    np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
+    assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9
