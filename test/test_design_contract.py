@@ -377,3 +377,23 @@ def test_an_sdp_step_that_fails_first_returns_the_feasible_start(monkeypatch):
     start = sinusoid_start(problem, np.random.default_rng(0))
     np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
     assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9
+
+
+def test_a_wrong_warm_start_is_the_whole_message_when_the_planner_has_none():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings,
+                       warm_start=np.zeros((3, 1)))
+    assert plan.status in USABLE
+    assert plan.message == "warm start of shape (3, 1) ignored (expected (6, 1))"
+
+
+def test_clarabel_gets_the_time_that_is_left(monkeypatch):
+    # Half a second left (the clock is replaced): Clarabel runs with that limit and solves.
+    problem = design_problem(2, H=10)[0]
+    sdp = solvers.SchurSDP(problem, problem.constraints)
+    monkeypatch.setattr(solvers, "time_left", lambda deadline: 0.5)
+    C, L = problem.lmi_affine(problem.z_new(problem.hold_plan()))
+    status, v = sdp.solve(C, L, deadline=123.0)
+    assert status == "optimal" and v is not None
+    assert sdp.settings.time_limit == 0.5
