@@ -397,3 +397,45 @@ def test_clarabel_gets_the_time_that_is_left(monkeypatch):
     status, v = sdp.solve(C, L, deadline=123.0)
     assert status == "optimal" and v is not None
     assert sdp.settings.time_limit == 0.5
+
+
+def test_a_w_past_of_the_wrong_size_is_named():
+    with pytest.raises(ValueError, match=re.escape("W_past is (3, 3), expected (2, 2)")):
+        DesignProblem(A1, B1, 0.01, np.eye(3), np.zeros(1), np.zeros(1), scalar_problem().spec)
+
+
+def test_a_nearly_singular_w_hat_counts_as_singular():
+    # Eigenvalues 1e-13, 1, 1e3: below 1e-14 of the largest, so no value (the step is halved).
+    problem = scalar_problem()
+    ipm = TraceInverseIPM(problem.constraints)
+    Lt = np.zeros((problem.nv, 2, 2))
+    assert ipm._eval(np.diag([1e-13, 1e3]), Lt, np.zeros(problem.nv), 1.0) is None
+    W3 = np.diag([1e-13, 1.0, 1e3])
+    assert ipm._eval(W3, np.zeros((1, 3, 3)), np.zeros(1), 1.0) is None
+    f, g, V = ipm._eval(np.diag([1e-10, 1.0, 1e3]), np.zeros((1, 3, 3)), np.zeros(1), 1.0)
+    assert f == pytest.approx(1e10 + 1.0 + 1e-3)
+
+
+def test_relative_input_bounds_are_about_the_trim():
+    s = PlanSettings(horizon_steps=2, u_min=np.array([-1.0, -0.2]), u_max=np.array([2.0, 0.2]),
+                     delta_max=np.ones(2), dt=0.1, u_bounds_relative=True, u_trim=np.array([0.5, 3.0]))
+    lo, hi = s.input_box()
+    np.testing.assert_array_equal(lo, [-0.5, 2.8])
+    np.testing.assert_array_equal(hi, [2.5, 3.2])
+    lo, hi = dataclasses.replace(s, u_trim=None).input_box()
+    np.testing.assert_array_equal(lo, [-1.0, -0.2])
+    np.testing.assert_array_equal(hi, [2.0, 0.2])
+
+
+def test_the_iteration_cap_reaches_the_sdp_after_frank_wolfe():
+    # A tolerance nothing meets: the SDP polish runs to its cap, the configured one.
+    fit, stats, scaling, X, U, settings, _ = random_case(0)
+    s = dataclasses.replace(settings, ccp_max_iters=2, ccp_tol=1e-12)
+    plan = plan_inputs("sdp", fit, stats.ZZ, scaling, X[:, -1], U[:, -1], s)
+    assert plan.status == "max_iters" and plan.iterations == 2 and len(plan.history) == 3
+
+
+def test_the_lp_stops_when_tr_w_hat_settles():
+    problem = design_problem(0)[0]
+    res = plan_ccp(problem, "lp", max_iters=50)
+    assert res.status == "optimal" and res.iterations < 50
