@@ -439,3 +439,19 @@ def test_the_lp_stops_when_tr_w_hat_settles():
     problem = design_problem(0)[0]
     res = plan_ccp(problem, "lp", max_iters=50)
     assert res.status == "optimal" and res.iterations < 50
+
+
+@pytest.mark.parametrize("tol", [-0.1, np.nan])
+def test_a_trim_return_tolerance_must_be_a_number_at_least_zero(tol):
+    with pytest.raises(ValueError, match="trim return needs finite tolerances >= 0"):
+        scalar_problem(trim_return=(0,), trim_return_tol=np.array([tol]))
+
+
+def test_a_baseline_out_of_time_holds_the_last_input_and_says_so():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=5, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1),
+                            dt=0.1, deadline_s=1e-9)
+    plan = plan_inputs("prbs", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], np.array([0.25]), settings)
+    assert plan.status == ccp.DEADLINE
+    assert plan.message == "deadline before the baseline was drawn; holding the last input"
+    np.testing.assert_array_equal(plan.u, np.full((5, 1), 0.25))
