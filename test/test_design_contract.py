@@ -6,6 +6,7 @@ independent computation), never against the planner's own output.
 
 import dataclasses
 import json
+import os
 import re
 import time
 import types
@@ -200,6 +201,9 @@ def test_the_multisine_band_starts_at_one_over_the_horizon_by_default():
     explicit = planner.baseline_inputs("multisine", dataclasses.replace(s, f_min=1.0 / (H * dt)),
                                        np.zeros(2), 2, seed=1)
     np.testing.assert_array_equal(default, explicit)
+    # ... and ends at 0.8 x Nyquist.
+    top = planner.baseline_inputs("multisine", dataclasses.replace(s, f_max=0.8 * 0.5 / dt), np.zeros(2), 2, seed=1)
+    np.testing.assert_array_equal(default, top)
     higher = planner.baseline_inputs("multisine", dataclasses.replace(s, f_min=3.0 / (H * dt)),
                                      np.zeros(2), 2, seed=1)
     assert np.max(np.abs(default - higher)) > 0.1
@@ -441,10 +445,10 @@ def test_the_lp_stops_when_tr_w_hat_settles():
     assert res.status == "optimal" and res.iterations < 50
 
 
-@pytest.mark.parametrize("tol", [-0.1, np.nan])
-def test_a_trim_return_tolerance_must_be_a_number_at_least_zero(tol):
-    with pytest.raises(ValueError, match="trim return needs finite tolerances >= 0"):
-        scalar_problem(trim_return=(0,), trim_return_tol=np.array([tol]))
+@pytest.mark.parametrize("tol, target", [(-0.1, None), (np.nan, None), (0.1, np.array([np.inf]))])
+def test_a_trim_return_tolerance_must_be_a_number_at_least_zero(tol, target):
+    with pytest.raises(ValueError, match="trim return needs finite tolerances >= 0 and a finite target"):
+        scalar_problem(trim_return=(0,), trim_return_tol=np.array([tol]), x_target=target)
 
 
 def test_a_baseline_out_of_time_holds_the_last_input_and_says_so():
@@ -455,3 +459,87 @@ def test_a_baseline_out_of_time_holds_the_last_input_and_says_so():
     assert plan.status == ccp.DEADLINE
     assert plan.message == "deadline before the baseline was drawn; holding the last input"
     np.testing.assert_array_equal(plan.u, np.full((5, 1), 0.25))
+
+
+def test_plans_that_cannot_be_kept_say_feasible_false_not_none():
+    fit, stats, X, U = two_state_fit()
+    box = dict(u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1, beta=1.96)
+    # Bounds narrower than the margin: the baseline is flown as designed, the planner holds.
+    narrow = PlanSettings(horizon_steps=6, x_min=np.array([-1e-3, -10.0]), x_max=np.array([1e-3, 10.0]), **box)
+    for method in ("prbs", "lp"):
+        plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], narrow)
+        assert plan.feasible is False and plan.to_dict()["feasible"] is False
+
+
+def test_no_time_left_means_no_clarabel_solve(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    sdp = solvers.SchurSDP(problem, problem.constraints)
+
+    def never(*args):
+        raise AssertionError("Clarabel was started with no time left")
+
+    monkeypatch.setattr(solvers.clarabel, "DefaultSolver", never)
+    monkeypatch.setattr(solvers, "time_left", lambda deadline: 0.0)
+    C, L = problem.lmi_affine(problem.z_new(problem.hold_plan()))
+    assert sdp.solve(C, L, deadline=123.0) == (ccp.DEADLINE, None)
+
+
+def test_the_banner_guard_leaves_stdout_and_stderr_as_they_were(capfd):
+    solvers._swallow_highs_banner()
+    os.write(1, b"out")
+    os.write(2, b"err")
+    captured = capfd.readouterr()
+    assert captured.out == "out" and captured.err == "err"
+
+
+def test_an_sdp_step_that_breaks_its_rows_is_not_taken(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    bad = problem.constraints.ub + 1e-3  # outside the box (and so some slew rows)
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: ("optimal", bad.copy()))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == ccp.SOLVER_ERROR
+    worst = problem.constraints.violation(bad)
+    assert res.message == f"SDP step: a step broke its rows by {worst:.2g}; returning the feasible starting plan"
+    assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9
+
+
+def test_an_sdp_step_that_keeps_the_objective_is_accepted_and_ends_the_run(monkeypatch):
+    # A step back to the same plan: the objective did not rise, so it is an accepted iterate
+    # (history grows by one) and the relative decrease 0 <= tol stops the run.
+    problem = design_problem(2, H=10)[0]
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: ("optimal", v.copy()))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == "optimal" and res.iterations == 1
+    assert len(res.history) == 2 and res.history[0] == res.history[1]
+
+
+def test_one_lp_iteration_is_one_iteration():
+    problem = design_problem(0)[0]
+    res = plan_ccp(problem, "lp", max_iters=1)
+    assert res.iterations == 1 and len(res.history) == 2
+    assert res.history[1] < res.history[0]
+
+
+def test_frank_wolfe_improves_on_its_start():
+    # Its line search must find a real decrease: the plan is better than the start by more
+    # than the tolerance, and each recorded value is the true objective of its iterate.
+    for seed in (0, 2):
+        problem = design_problem(seed)[0]
+        res = plan_ccp(problem, "fw")
+        assert len(res.history) >= 2
+        assert res.history[-1] < res.history[0] * (1 - 1e-2)
+        assert res.objective == pytest.approx(true_objective(problem, res.u.reshape(-1)), rel=1e-9)
+
+
+def test_the_deadline_reaches_the_multisine_phase_search(monkeypatch):
+    # The planner's own deadline check is switched off, so only the multisine's phase search
+    # sees a deadline that has passed: it must stop (a different signal than the full search).
+    fit, stats, X, U = two_state_fit()
+    s = PlanSettings(horizon_steps=40, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    monkeypatch.setattr(planner, "past", lambda deadline: False)
+    full = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], s)
+    cut = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                      dataclasses.replace(s, deadline_s=1e-9))
+    stopped = planner.baseline_inputs("multisine", s, U[:, -1], 1, 0, deadline=time.perf_counter() - 1.0)
+    np.testing.assert_array_equal(cut.u, stopped)
+    assert np.max(np.abs(full.u - cut.u)) > 1e-6
