@@ -182,7 +182,9 @@ def test_pairs_finds_each_row_and_its_exact_negative():
     assert found == {frozenset((0, 2)), frozenset((1, 4))}
     for a, b in zip(i, j):
         np.testing.assert_array_equal(A[b], -A[a])
-    assert _pairs(np.zeros((0, 3)), np.zeros(0))[0].size == 0
+    assert i.dtype.kind == j.dtype.kind == "i"
+    for empty in _pairs(np.zeros((0, 3)), np.zeros(0)):
+        assert empty.size == 0 and empty.dtype.kind == "i"  # usable as (empty) indices
 
 
 def test_max_step_is_the_largest_step_to_the_boundary_up_to_one():
