@@ -10,12 +10,13 @@ import os
 import re
 import time
 import types
+import warnings
 
 import clarabel
 import numpy as np
 import pytest
 from test_design import random_case
-from test_design_solver import design_problem, true_objective
+from test_design_solver import design_problem, tr_inv, true_objective
 
 from input_design_ros.design import ccp, planner, solvers
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
@@ -81,6 +82,10 @@ def test_invalid_data_hold_the_box_centre_when_the_last_input_is_not_a_number():
     # A finite last input outside the box ramps in at the slew limit: 5 -> 4.5, 4, 3.5, 3.
     plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), x0, np.array([5.0]), settings)
     np.testing.assert_allclose(plan.u[:, 0], [4.5, 4.0, 3.5, 3.0])
+    # An inverted box is no target: the last input is held.
+    inverted = dataclasses.replace(settings, u_min=np.array([3.0]), u_max=np.array([1.0]))
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), x0, np.array([5.0]), inverted)
+    np.testing.assert_array_equal(plan.u, np.full((4, 1), 5.0))
 
 
 def test_an_unknown_sdp_solver_is_named_with_the_choices():
@@ -545,3 +550,42 @@ def test_the_deadline_reaches_the_multisine_phase_search(monkeypatch):
     stopped = planner.baseline_inputs("multisine", s, U[:, -1], 1, 0, deadline=time.perf_counter() - 1.0)
     np.testing.assert_array_equal(cut.u, stopped)
     assert np.max(np.abs(full.u - cut.u)) > 1e-6
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "ipm"])
+def test_constraints_without_a_lazy_mask_are_all_active(solver):
+    problem = design_problem(0, H=10, tight=1.0)[0]
+    cons = dataclasses.replace(problem.constraints, lazy=None)
+    v0 = problem.hold_plan()
+    C, L = problem.lmi_affine(problem.z_new(v0))
+    if solver == "clarabel":
+        s = solvers.SchurSDP(problem, cons)
+        status, v = s.solve(C, L)
+        ref = solvers.SchurSDP(problem, problem.constraints).solve(C, L)[1]
+        atol = 1e-4
+    else:
+        s = TraceInverseIPM(cons)
+        status, v = s.solve(C, L, v0)
+        ref = TraceInverseIPM(problem.constraints).solve(C, L, v0)[1]
+        atol = 1e-6
+    assert s.active.shape == cons.b_ub.shape and s.active.all()
+    assert status == "optimal" and cons.violation(v) <= 1e-6
+    assert tr_inv(C, L, v) == pytest.approx(tr_inv(C, L, ref), rel=atol)
+
+
+def test_an_lp_that_fails_at_its_first_step_returns_the_start_under_its_own_name(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    monkeypatch.setattr(ccp.LazyLP, "solve", lambda self, cost, deadline=None: ("Time limit reached", None))
+    res = plan_ccp(problem, "lp")
+    assert (res.method, res.status, res.iterations) == ("lp", ccp.SOLVER_ERROR, 0)
+    assert res.message == "HiGHS: Time limit reached"
+    np.testing.assert_allclose(res.u.reshape(-1), sinusoid_start(problem, np.random.default_rng(0)), atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["fw", "dopt", "lp", "sdp"])
+def test_planning_raises_no_warnings(method):
+    problem = design_problem(0)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = plan_ccp(problem, method)
+    assert res.ok
