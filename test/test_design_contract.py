@@ -188,7 +188,7 @@ def test_pairs_finds_each_row_and_its_exact_negative():
     for a, b in zip(i, j):
         np.testing.assert_array_equal(A[b], -A[a])
     assert i.dtype.kind == j.dtype.kind == "i"
-    for empty in _pairs(np.zeros((0, 3)), np.zeros(0)):
+    for empty in (*_pairs(np.zeros((0, 3)), np.zeros(0)), *_pairs(r, np.zeros(4))):  # no rows; no pairs
         assert empty.size == 0 and empty.dtype.kind == "i"  # usable as (empty) indices
 
 
@@ -476,6 +476,7 @@ def test_plans_that_cannot_be_kept_say_feasible_false_not_none():
     for method in ("prbs", "lp"):
         plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], narrow)
         assert plan.feasible is False and plan.to_dict()["feasible"] is False
+        assert plan.method == method
 
 
 def test_no_time_left_means_no_clarabel_solve(monkeypatch):
