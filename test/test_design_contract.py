@@ -590,3 +590,41 @@ def test_planning_raises_no_warnings(method):
         warnings.simplefilter("error")
         res = plan_ccp(problem, method)
     assert res.ok
+
+
+def test_highs_gets_the_time_that_is_left(monkeypatch):
+    problem = design_problem(2, H=10)[0]
+    lp = solvers.LinearProgram(problem.constraints)
+    monkeypatch.setattr(solvers, "time_left", lambda deadline: 0.5)
+    status, v = lp.solve(np.zeros(problem.nv), deadline=123.0)
+    assert status == "optimal" and v is not None
+    assert lp._h.getOptionValue("time_limit")[1] == 0.5
+
+
+def test_the_chosen_sdp_solver_is_the_one_used(monkeypatch):
+    def no_ipm(*args, **kwargs):
+        raise AssertionError("the IPM was built although Clarabel was chosen")
+
+    problem = design_problem(2, H=10)[0]
+    monkeypatch.setattr(ccp, "TraceInverseIPM", no_ipm)
+    res = plan_ccp(problem, "sdp", sdp_solver="clarabel")
+    assert res.status == "optimal" and res.history[-1] < res.history[0]
+
+
+def test_clarabel_takes_over_a_step_the_ipm_cannot_finish(monkeypatch):
+    # Terminal hold: an equality row, so the Clarabel step is also put back onto it.
+    problem = design_problem(0, H=10, terminal_input_hold=True)[0]
+    monkeypatch.setattr(ccp.TraceInverseIPM, "solve", lambda self, C, L, v0, deadline=None: ("numerical_error", None))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == "optimal" and res.history[-1] < res.history[0]
+    np.testing.assert_allclose(res.u[-1], res.u[-2], atol=1e-9)
+    assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-7
+
+
+def test_a_linear_algebra_failure_is_named_in_the_status_message():
+    # Frank-Wolfe needs W^-1, which does not exist here (two columns, W_past = 0, d = 3).
+    spec = DesignSpec(horizon=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1))
+    p = DesignProblem(np.diag([0.9, 0.5]), np.array([[1.0], [0.5]]), 0.01, np.zeros((3, 3)),
+                      np.zeros(2), np.zeros(1), spec)
+    res = plan_ccp(p, "fw")
+    assert res.status == ccp.SOLVER_ERROR and res.message == "LinAlgError: Singular matrix"
