@@ -29,6 +29,9 @@
 # mutmut runs in a copy of the tree (its mutants/ folder and the [mutmut] section it needs in
 # setup.cfg stay out of the worktree). Per mutant it runs only the selected tests that reach the
 # mutated function (it records which tests call what on a first clean run).
+# The whole script is one { ... } group, so bash reads all of it before running any: editing
+# this file while a run goes (an hour) cannot change or break the running copy.
+{
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${VENV:-$ROOT/.venv}"
@@ -198,3 +201,4 @@ print(json.dumps(report, indent=1))
 PY
 echo "survivors: $WORK/survivors.txt (show one: cd $WORK && $VENV/bin/mutmut show NAME)"
 exit "$status"
+}
