@@ -10,7 +10,13 @@ import warnings
 import numpy as np
 import pytest
 
-from input_design_ros.design.baselines import delta_max_from_frequency, prbs, ramp_feasible, random_markov
+from input_design_ros.design.baselines import (
+    delta_max_from_frequency,
+    orthogonal_multisine,
+    prbs,
+    ramp_feasible,
+    random_markov,
+)
 
 OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.5, 0.5])
 
@@ -209,3 +215,59 @@ def test_prbs_default_clock_and_register_length():
     with pytest.raises(ValueError) as err:
         prbs(100, 2, 0.1, [0.7, 0.7], seed=2, nbits=33, **box)
     assert str(err.value) == "nbits must be <= 32, got 33"
+
+
+# -- the multisine half (sampled mutation run, docs/mutation.md) ---------------------------------
+
+def _multisine_kw(**kw):
+    base = dict(H=40, dt=0.1, m=2, amplitude=np.ones(2), f_min=0.25, f_max=4.0, delta_max=np.ones(2),
+                u_prev=np.zeros(2), u_min=-np.ones(2), u_max=np.ones(2), seed=3)
+    base.update(kw)
+    return base
+
+
+def test_multisine_widened_above_nyquist_keeps_to_harmonics_below_h_over_2():
+    # H = 20, T = 2 s: Nyquist 5 Hz is harmonic 10, which samples cos(pi t) (no sine); a band at
+    # 8 Hz is widened downwards to the highest harmonics below it, 9 and 8.
+    with pytest.warns(RuntimeWarning, match="widened"):
+        r = orthogonal_multisine(**_multisine_kw(H=20, f_min=8.0, f_max=8.0))
+    ks = sorted(int(k) for g in r.harmonics for k in g)
+    assert ks == [8, 9] and max(ks) < 20 / 2
+
+
+def test_multisine_phase_iterations_zero_means_schroeder_and_one_means_optimised():
+    none = orthogonal_multisine(**_multisine_kw(phase_iters=0))
+    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    one = orthogonal_multisine(**_multisine_kw(phase_iters=1))
+    for a, b, c in zip(none.phases, schroeder.phases, one.phases):
+        np.testing.assert_array_equal(a, b)
+        assert np.max(np.abs(np.angle(np.exp(1j * (c - a))))) > 1e-3
+
+
+def test_multisine_rejects_a_negative_amplitude():
+    with pytest.raises(ValueError, match="amplitude"):
+        orthogonal_multisine(**_multisine_kw(amplitude=np.array([1.0, -0.5])))
+
+
+def test_multisine_uses_as_many_starts_as_asked(monkeypatch):
+    import input_design_ros.design.baselines as b
+
+    counts = []
+    real = b._optimise_phases
+    monkeypatch.setattr(b, "_optimise_phases", lambda theta, starts, *a, **k: counts.append(len(starts)) or
+                        real(theta, starts, *a, **k))
+    orthogonal_multisine(**_multisine_kw(n_starts=3))
+    assert counts == [3, 3]  # Schroeder + 2 random, for each of the two inputs
+
+
+def test_multisine_reports_rpf_and_max_step_of_what_it_commands():
+    # A box not containing 0 (centre 2) and a last input far from the signal's start, so the
+    # first step (from u_prev) is the largest; both figures recomputed with numpy.
+    r = orthogonal_multisine(**_multisine_kw(u_min=np.array([1.0, 1.0]), u_max=np.array([3.0, 3.0]), f_max=1.0,
+                                             u_prev=np.array([1.0, 3.0]), delta_max=np.array([2.0, 2.0])))
+    x = r.u - 2.0
+    rms = np.sqrt(np.mean(x**2, axis=0))
+    np.testing.assert_allclose(r.rpf, (x.max(axis=0) - x.min(axis=0)) / (2 * np.sqrt(2) * rms), rtol=1e-12)
+    steps = np.abs(np.diff(np.vstack([[1.0, 3.0], r.u]), axis=0)).max(axis=0)
+    np.testing.assert_allclose(r.max_step, steps, rtol=1e-12)
+    assert np.all(np.abs(r.u[0] - [1.0, 3.0]) > np.abs(np.diff(r.u, axis=0)).max(axis=0) + 0.1)
