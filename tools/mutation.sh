@@ -40,7 +40,7 @@ JOBS="${MUTATION_JOBS:-1}"
 LIMIT="${MUTATION_TIMEOUT:-3600}"
 
 CORE=(identification.py dmdc.py design/baselines.py)
-# design/ is being rewritten; these join the run with --with-design once their tests settle.
+# The rest of design/: joins with --with-design (or name the files); ~4,200 mutants, so see --sample.
 DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py design/trinv.py)
 # The fast tests that guard the core: no ROS graph, no JSBSim, no CLI subprocesses.
 TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
@@ -116,13 +116,20 @@ else
   [[ -s mutants/mutmut-stats.json ]] || { cat "$WORK/generate.log" >&2; echo "mutmut did not generate mutants" >&2; exit 1; }
   "$VENV/bin/mutmut" results --all true >"$WORK/results-all.txt" 2>&1 || true
   "$VENV/bin/python" - "$WORK/results-all.txt" "$sample" "$seed" "${only[@]}" >"$WORK/sample.txt" <<'PY'
-import fnmatch, random, sys
+import fnmatch, json, random, sys
 path, n, seed, globs = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
 names = sorted({line.strip().rpartition(": ")[0] for line in open(path) if "__mutmut_" in line})
 if globs:
     names = [x for x in names if any(x == g or fnmatch.fnmatch(x, g) for g in globs)]
 pick = random.Random(seed).sample(names, min(n, len(names)))
 print(f"# population {len(names)} seed {seed}", file=sys.stderr)
+# What the sample is drawn from, per module (with --only: the matching mutants, not the file's).
+per = {}
+for x in names:
+    key = x.split(".x")[0].split("ǁ")[0]
+    per[key] = per.get(key, 0) + 1
+with open("population.json", "w") as f:
+    json.dump(per, f)
 print("\n".join(pick))
 PY
   mapfile -t picked <"$WORK/sample.txt"
@@ -196,7 +203,7 @@ def summary(c):
 report = summary(counts)
 report["per_module"] = {k: summary(v) if sampled else dict(v) for k, v in sorted(per_file.items())}
 if sampled:
-    report["population"] = {k: sum(v.values()) for k, v in sorted(per_file.items())}
+    report["population"] = json.load(open("population.json"))  # what the sample was drawn from
 print(json.dumps(report, indent=1))
 PY
 echo "survivors: $WORK/survivors.txt (show one: cd $WORK && $VENV/bin/mutmut show NAME)"
