@@ -60,6 +60,16 @@ def test_a_state_bound_on_one_side_only_is_enforced(side):
     assert p.constraints.violation(-v) == 0.0  # the other side has no bound
 
 
+def test_a_plan_with_nan_or_inf_is_never_feasible():
+    """NaN compares False with every bound: the violation must not read as 0 (found by the
+    mutation audit: a NaN plan passed as feasible, saved only by its NaN objective)."""
+    p = scalar_problem(beta=0.0, x_max=np.array([0.5]))
+    for bad in (np.nan, np.inf, -np.inf):
+        v = np.zeros(3)
+        v[1] = bad
+        assert p.constraints.violation(v) == np.inf
+
+
 def test_an_lp_plan_that_never_makes_w_invertible_says_so_with_a_usable_status():
     # Two new columns cannot make a 3 x 3 information matrix from zero invertible.
     spec = DesignSpec(horizon=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1))

@@ -71,7 +71,10 @@ class LinearConstraints:
         return rows[slack < -tol * (1.0 + np.abs(self.b_ub[rows]))]
 
     def violation(self, v: np.ndarray) -> float:
-        """Largest violation of any constraint at v (0 if feasible)."""
+        """Largest violation of any constraint at v (0 if feasible; inf for NaN/inf entries,
+        which compare False with every bound and would otherwise read as feasible)."""
+        if not np.all(np.isfinite(v)):
+            return float("inf")
         worst = max(0.0, float(np.max(self.lb - v, initial=0.0)), float(np.max(v - self.ub, initial=0.0)))
         if self.b_ub.size:
             worst = max(worst, float(np.max(self.A_ub @ v - self.b_ub)))
