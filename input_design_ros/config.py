@@ -263,6 +263,9 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
     x_min = _vector(params, "x_min", n, allow_inf=True)
     x_max = _vector(params, "x_max", n, allow_inf=True)
     x_from_start = _get(params, "x_bounds") == "relative_to_last"
+    amplitudes = tuple(float(a) for a in np.atleast_1d(_get(params, "validity_amplitudes")))
+    if not amplitudes or any(not 0.0 <= a <= 1.0 for a in amplitudes):
+        raise ConfigError(f"validity_amplitudes must lie in [0, 1], got {params.get('validity_amplitudes')!r}")
     u_amplitude = _vector(params, "u_amplitude", m)
     if u_amplitude is not None and np.any(u_amplitude < 0):
         raise ConfigError(f"u_amplitude must be >= 0, got {params['u_amplitude']!r}")
@@ -288,6 +291,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         f_min=_get(params, "f_min_hz"), f_max=f_max, seed=_get(params, "seed"),
         x_envelope=_get(params, "x_envelope"), u_amplitude=u_amplitude, x_bounds_from_start=x_from_start,
         deadline_s=_get(params, "deadline_s"), sdp_solver=_get(params, "sdp_solver"),
+        validity_model=_get(params, "validity_model"), validity_amplitudes=amplitudes,
     )
 
 
@@ -317,6 +321,6 @@ def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None =
             min_samples=_get(p, "min_samples"), forgetting=_get(p, "forgetting"),
             max_kept=_get(p, "max_kept_samples"), model=resolve_model(_get(p, "model"), len(names)),
             dmdc_energy=_get(p, "dmdc.energy"), dmdc_max_rank=_get(p, "dmdc.max_rank"),
-            dmdc_grow_tol=_get(p, "dmdc.grow_tol"))
+            dmdc_grow_tol=_get(p, "dmdc.grow_tol"), quadratic_stats=_get(p, "validity_model") != "off")
     except ValueError as exc:
         raise ConfigError(str(exc)) from None

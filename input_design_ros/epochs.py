@@ -17,6 +17,7 @@ import numpy as np
 
 from .design.planner import Plan, PlanSettings
 from .identification import LeastSquaresFit, Scaling
+from .parameters import default
 from .plants.base import Plant
 from .session import IdentificationSession, SessionSettings
 
@@ -65,11 +66,14 @@ def truth_rmse(fit_scaled: LeastSquaresFit, scaling: Scaling, truth) -> float:
 def plant_session_settings(plant: Plant, params: Mapping[str, Any] | None = None) -> SessionSettings:
     """How the batch paths identify a simulated plant: deviations from its trim (or the
     scenario's ``scaling.offset`` where it names one), nothing kept beyond the statistics (the
-    loop keeps the flown data itself)."""
+    loop keeps the flown data itself); the quadratic residual statistics when the scenario's
+    ``validity_model`` (default: the table's) asks for them."""
     offset = (params or {}).get("scaling.offset", "auto")
+    validity = (params or {}).get("validity_model", default("validity_model"))
     return SessionSettings(tuple(plant.state_names), tuple(plant.control_names), plant.dt,
                            x_trim=np.asarray(plant.x_trim, float), u_trim=np.asarray(plant.u_trim, float),
-                           offset="trim" if offset == "auto" else offset, max_kept=0)
+                           offset="trim" if offset == "auto" else offset, max_kept=0,
+                           quadratic_stats=validity != "off")
 
 
 def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -117,6 +117,13 @@ PARAMETERS: tuple[Param, ...] = (
        "stay symmetric inside u_min/u_max; slew scaled with it), data units; unset = u_min/u_max only", _PLAN),
     _p("x_envelope", DOUBLE, 0.0, "> 0: state bounds also within the range of the states the model was fitted "
        "on, scaled about its centre by this factor (1 = that range); 0 = off", _PLAN, minimum=0.0),
+    _p("validity_model", STRING, "off", "quadratic: fit the one-step residual's growth with excursion "
+       "(every quadratic monomial of [x; u]) on the data so far, predict the sigma^2 the refit will have after "
+       "a plan and scale each planner's plan towards holding the last input by the validity_amplitudes "
+       "value with the smallest predicted sigma^2 tr W^-1; off: plan with the identified sigma^2",
+       _PLAN, choices=("off", "quadratic")),
+    _p("validity_amplitudes", DOUBLES, [1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.0], "validity_model: the "
+       "amplitudes tried (1 = the plan as optimised, 0 = hold the last input; 1 is always tried)", _PLAN),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),

@@ -56,6 +56,7 @@ from .identification import (
     split_snapshots,
 )
 from .relative_bounds import about_start
+from .validity import QuadraticStats
 
 OFFSETS = ("auto", "trim", "mean", "min", "none")
 LEAST_SQUARES, DMDC, AUTO = "least_squares", "dmdc", "auto"
@@ -78,7 +79,10 @@ class SessionSettings:
     dt [s]; min_samples: samples before the first fit (the scaling is frozen from them);
     forgetting in (0, 1]; max_kept: samples kept for :meth:`IdentificationSession.data`;
     model: :data:`LEAST_SQUARES` or :data:`DMDC` with its ``dmdc_*`` settings (see
-    :class:`~input_design_ros.dmdc_online.StreamingDMDc`)."""
+    :class:`~input_design_ros.dmdc_online.StreamingDMDc`); quadratic_stats: a least-squares session
+    also keeps the statistics of the quadratic residual model
+    (:class:`~input_design_ros.validity.QuadraticStats`, O(p^2) per sample, p ~ d^2 / 2) that
+    plans with ``validity_model: quadratic`` need."""
 
     state_names: tuple[str, ...]
     control_names: tuple[str, ...]
@@ -93,6 +97,7 @@ class SessionSettings:
     dmdc_energy: float = 0.999
     dmdc_max_rank: int = 30
     dmdc_grow_tol: float = 1e-3
+    quadratic_stats: bool = False
 
     def __post_init__(self) -> None:
         n, m = len(self.state_names), len(self.control_names)
@@ -195,11 +200,13 @@ class Estimate:
 @dataclass(frozen=True)
 class Snapshot:
     """A consistent copy for planning on another thread: statistics (normalised), estimate,
-    and the envelope (lo, hi) (n,) of the states seen, data units (None before any sample)."""
+    the envelope (lo, hi) (n,) of the states seen, data units (None before any sample), and the
+    quadratic residual statistics (None unless the session keeps them)."""
 
     stats: SufficientStats
     estimate: Estimate
     envelope: tuple[np.ndarray, np.ndarray] | None = None
+    quadratic: QuadraticStats | None = None
 
 
 class IdentificationSession:
@@ -241,11 +248,14 @@ class IdentificationSession:
             self._last_stamp: int | None = None
             self._lo: np.ndarray | None = None
             self._hi: np.ndarray | None = None
+            self._quad: QuadraticStats | None = None
             if self._scaling is not None:
                 self._stats = self._new_stats()
 
     def _new_stats(self) -> SufficientStats | StreamingDMDc:
         s = self.settings
+        if s.quadratic_stats and s.model == LEAST_SQUARES:
+            self._quad = QuadraticStats(s.n, s.m, s.forgetting)
         if s.model == DMDC:
             return StreamingDMDc(s.n, s.m, s.dmdc_energy, s.dmdc_max_rank, s.dmdc_grow_tol, s.forgetting,
                                  s.control_names)
@@ -278,7 +288,10 @@ class IdentificationSession:
                     self._freeze()
                 return
             sc = self._scaling
-            self._stats._accumulate(sc.x(x), sc.u(u), sc.x(xn))  # checked above, in data units
+            xs, us, xns = sc.x(x), sc.u(u), sc.x(xn)
+            self._stats._accumulate(xs, us, xns)  # checked above, in data units
+            if self._quad is not None:
+                self._quad.add_block(xs[:, None], us[:, None], xns[:, None])
 
     def add_block(self, X: np.ndarray, U: np.ndarray, Xnext: np.ndarray | None = None,
                   stamps_ns: Sequence[int] | None = None) -> None:
@@ -306,7 +319,10 @@ class IdentificationSession:
             if stamps[-1] is not None:
                 self._last_stamp = stamps[-1]
             sc = self._scaling
-            self._stats.add_block(sc.x(X), sc.u(U), sc.x(Xn))
+            Xs, Us, Xns = sc.x(X), sc.u(U), sc.x(Xn)
+            self._stats.add_block(Xs, Us, Xns)
+            if self._quad is not None:
+                self._quad.add_block(Xs, Us, Xns)
             self._version += 1
 
     def _widen(self, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -321,7 +337,10 @@ class IdentificationSession:
         self._scaling = self.settings.scaling(X, U, Xn)
         self._stats = self._new_stats()
         sc = self._scaling
-        self._stats.add_block(sc.x(X), sc.u(U), sc.x(Xn))
+        Xs, Us, Xns = sc.x(X), sc.u(U), sc.x(Xn)
+        self._stats.add_block(Xs, Us, Xns)
+        if self._quad is not None:
+            self._quad.add_block(Xs, Us, Xns)
         self._buffer = []
 
     # -- results -----------------------------------------------------------------------------
@@ -384,14 +403,16 @@ class IdentificationSession:
         """Statistics, estimate and envelope as of now, safe to plan from on another thread."""
         with self._lock:
             return Snapshot(self._stats.copy() if self._stats is not None else None, self.estimate(),
-                            self.envelope())
+                            self.envelope(), self._quad.copy() if self._quad is not None else None)
 
     def plan(self, method: str, settings: PlanSettings, x0: np.ndarray, u_prev: np.ndarray,
              warm_start: np.ndarray | None = None, snapshot: Snapshot | None = None) -> Plan:
         """The next ``settings.horizon_steps`` inputs from state x0 (n,) after input u_prev (m,),
         data units (see :func:`~input_design_ros.design.planner.plan_inputs`).  With
         ``settings.x_envelope`` the state bounds also keep to the envelope of the states seen; bounds
-        relative to the start (``u_amplitude``, ``x_bounds_from_start``) are resolved here.
+        relative to the start (``u_amplitude``, ``x_bounds_from_start``) are resolved here, and
+        with ``settings.validity_model`` the session's quadratic statistics give the planner its
+        sigma^2 predictor.
 
         A ``dmdc`` session plans in the reduced coordinates: the plan's ``x`` is then (H+1, k)
         reduced states, and state bounds and trim returns (per field value) do not apply."""
@@ -402,8 +423,11 @@ class IdentificationSession:
         if red is None:
             if settings.x_envelope and snap.envelope is not None:
                 settings = within_envelope(settings, *snap.envelope)
+            model = None
+            if settings.validity_model != "off" and snap.quadratic is not None:
+                model = snap.quadratic.model(snap.stats)
             return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
-                               warm_start=warm_start)
+                               warm_start=warm_start, sigma2_model=model)
         sc, k = est.scaling, red.basis.k
         reduced = Scaling(np.zeros(k), np.ones(k), sc.u_offset, sc.u_scale)
         unbounded = dataclasses.replace(settings, x_min=None, x_max=None, x_trim=None, trim_return=(),

@@ -19,6 +19,7 @@ from . import baselines
 from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
 from .solvers import one_blas_thread
+from ..validity import AMPLITUDES, Sigma2Model, choose_amplitude
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
@@ -44,6 +45,10 @@ class PlanSettings:
     deadline_s [s]: return within this long of the call with the best feasible plan so far
     (status ``deadline``); None: no deadline.  sdp_solver: ``ipm`` (the structure-exploiting
     interior-point method) or ``clarabel`` (the generic SDP, the reference) for the SDP steps.
+    validity_model: ``quadratic`` scales every planner's plan towards the quietest feasible plan by
+    the one of ``validity_amplitudes`` whose tr Gamma is smallest with the sigma^2 predicted after
+    flying it (see :mod:`input_design_ros.validity`; the session supplies the predictor); ``off``
+    plans with the identified sigma^2 alone.
     """
 
     horizon_steps: int
@@ -72,6 +77,8 @@ class PlanSettings:
     x_bounds_from_start: bool = False
     deadline_s: float | None = None
     sdp_solver: str = "ipm"
+    validity_model: str = "off"
+    validity_amplitudes: tuple[float, ...] = AMPLITUDES
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -100,6 +107,10 @@ class Plan:
     # Largest change (data units) the final limiter made to the solver's plan: ~1e-9 for a
     # planner, whose solution already meets the limits; the baselines are built within them.
     limiter_change: float = 0.0
+    # validity_model: the amplitude kept (1 = the planner's plan) and the sigma^2 predicted
+    # after flying it (nan without a predictor).
+    amplitude: float = 1.0
+    predicted_sigma2: float = float("nan")
 
     def to_dict(self) -> dict:
         return {
@@ -107,7 +118,8 @@ class Plan:
             "x": self.x.tolist(), "objective": self.objective,
             "solve_time_s": self.solve_time_s, "iterations": self.iterations,
             "history": self.history, "message": self.message, "feasible": self.feasible,
-            "limiter_change": self.limiter_change,
+            "limiter_change": self.limiter_change, "amplitude": self.amplitude,
+            "predicted_sigma2": self.predicted_sigma2,
         }
 
 
@@ -129,6 +141,7 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
         x_min=x_min, x_max=x_max, beta=settings.beta,
         trim_return=tuple(idx), trim_return_tol=tol / sx[idx] if idx else None,
         x_target=scaling.x(x_trim), terminal_input_hold=settings.terminal_input_hold,
+        u_target=None if settings.u_trim is None else scaling.u(np.asarray(settings.u_trim, float)),
     )
     # Noise-free data give sigma2 = 0: tr Gamma is then 0 for every plan, but its minimiser
     # (which scales linearly with sigma2) is still the informative plan, so design on a floor.
@@ -163,12 +176,14 @@ def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndar
 
 def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling,
                 x0: np.ndarray, u_prev: np.ndarray, settings: PlanSettings,
-                warm_start: np.ndarray | None = None) -> Plan:
+                warm_start: np.ndarray | None = None, sigma2_model: Sigma2Model | None = None) -> Plan:
     """Plan ``settings.horizon_steps`` inputs with ``method`` (one of :data:`METHODS`).
 
     fit: the normalised-coordinate fit (A, B, sigma2); W_past (d x d) = Z Z^T of the normalised
     data so far; x0 (n,) last measured state and u_prev (m,) last applied input, data units.
     warm_start (H, m), data units: e.g. the previous epoch's plan, tried as a starting point.
+    sigma2_model: with ``settings.validity_model == "quadratic"``, the predictor of sigma^2 after
+    a plan (normalised, over the same data as ``fit``) by which a planner's plan is scaled down.
     Never raises for infeasible or degenerate designs: the status says what happened and the
     plan is then the safe fallback (hold the last input, moved into the box at the slew limit).
     """
@@ -177,7 +192,7 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     t0 = time.perf_counter()
     with one_blas_thread():
         try:
-            return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start)
+            return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2_model)
         except (ValueError, np.linalg.LinAlgError) as exc:  # NaN/inf or sizes in data or settings
             return _invalid_plan(method, settings, x0, u_prev, fit.m, f"{type(exc).__name__}: {exc}", t0)
 
@@ -205,7 +220,7 @@ def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
                 time.perf_counter() - t0, 0, [], message, feasible=False)
 
 
-def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Plan:
+def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2_model=None) -> Plan:
     t0 = time.perf_counter()
     deadline = None if settings.deadline_s is None else t0 + float(settings.deadline_s)
     notes = []
@@ -255,9 +270,21 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start) -> Pla
             res.solver_violation = max(res.solver_violation, start.solver_violation)
     else:
         res = plan_ccp(problem, method, init, iters, tol, seed, **kw)
+    choice = None
+    if settings.validity_model == "quadratic" and res.ok:
+        if sigma2_model is None:
+            notes.append("validity_model: no sigma^2 predictor yet (too few samples or statistics "
+                         "not kept); the plan is unscaled")
+        else:
+            choice = choose_amplitude(problem, res.u.reshape(-1), sigma2_model, settings.validity_amplitudes)
+            res.u = problem.inputs(choice.v).copy()
+            res.x = problem.states(choice.v)
     if notes:
         res.message = "; ".join([res.message, *notes] if res.message else notes)
-    return _finalise(res, problem, scaling, settings, u_prev, t0)
+    plan = _finalise(res, problem, scaling, settings, u_prev, t0)
+    if choice is not None:
+        plan.amplitude, plan.predicted_sigma2 = choice.alpha, choice.sigma2
+    return plan
 
 
 def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, settings: PlanSettings,

@@ -43,6 +43,7 @@ class DesignSpec:
     trim_return_tol: np.ndarray | None = None
     x_target: np.ndarray | None = None
     terminal_input_hold: bool = False
+    u_target: np.ndarray | None = None  # the trim input (planner coordinates), for quiet plans
 
 
 @dataclass

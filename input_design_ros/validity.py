@@ -1,0 +1,220 @@
+"""Where the linear model holds, as a number: the sigma^2 a plan will leave behind.
+
+The planners minimise ``tr Gamma = sigma2 tr W^-1`` with the sigma^2 identified so far, as if
+flying the plan could not change it.  It does: on the JSBSim aircraft the one-step residual of
+the linear model grows with the square of the excursion from trim (``tools/residuals.py``:
+quadratic products of the states remove it), so a plan at the full limits lowers ``tr W^-1``
+and raises the re-estimated sigma^2 - on the C172 over epochs by more, so the paper's objective
+rose.  An engineer would fly smaller where the model is worse; this module says how much worse.
+
+Model of the data (normalised coordinates, fitted on every sample so far, O(p^2) statistics):
+
+    x' = Theta_q zeta(z) + e,   zeta(z) = [z; 1; z_i z_j (i <= j)],   e ~ (0, sigma_e^2 I)
+
+i.e. the linear model plus an intercept and every quadratic monomial of ``z = [x; u]``
+(ridge-regularised, so a monomial the data never excited predicts nothing).  For a candidate
+plan with predicted columns ``Zn`` (d, H), :meth:`Sigma2Model.predict` gives the sigma^2 that
+the *linear* refit on old data plus the plan would have if the plan's next states followed the
+quadratic model: the expected residual sum of squares of that refit,
+
+    SSR = tr(Y Y^T) - tr(Y Z^T (Z Z^T)^-1 Z Y^T),   Y_new = Theta_q zeta(Zn) + E,
+
+with the old data's own statistics and the noise's expectation (``H - leverage`` per state),
+divided by ``n (N + H - d)`` as :class:`~input_design_ros.identification.LeastSquaresFit` does.
+The planner then scales its plan towards a quiet one and keeps the amplitude whose
+``sigma2_pred tr (W + Zn Zn^T)^-1`` is smallest (:func:`choose_amplitude`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .identification import SufficientStats
+
+def n_features(d: int) -> int:
+    """Length of g(z) for d regressors: 1, then z_j^2 and z_j^4 for each."""
+    return 1 + 2 * d
+
+
+def features(Z: np.ndarray) -> np.ndarray:
+    """g (1 + 2d, k) of columns Z (d, k): a row of ones, z_j^2, z_j^4."""
+    Z = np.asarray(Z, float)
+    Z2 = Z**2
+    return np.vstack([np.ones((1, Z.shape[1])), Z2, Z2**2])
+
+
+@dataclass
+class QuadraticStats:
+    """Statistics for regressing the squared one-step residual on g(z), for whatever linear
+    model is current: ``T[j] = sum_k g_j(z_k) w_k w_k^T`` with ``w = [x'; z]`` and
+    ``G = sum g g^T``; the same forgetting as the linear statistics they ride along with."""
+
+    n: int
+    m: int
+    forgetting: float = 1.0
+    T: np.ndarray = field(default=None)  # type: ignore[assignment]
+    G: np.ndarray = field(default=None)  # type: ignore[assignment]
+    count: float = 0.0
+
+    def __post_init__(self) -> None:
+        d = self.n + self.m
+        p = n_features(d)
+        if self.T is None:
+            self.T = np.zeros((p, self.n + d, self.n + d))
+            self.G = np.zeros((p, p))
+
+    def add_block(self, X: np.ndarray, U: np.ndarray, Xn: np.ndarray) -> None:
+        """k samples, normalised coordinates: X (n, k), U (m, k), Xn (n, k), oldest first."""
+        Z = np.vstack([X, U])
+        F = features(Z)
+        Wk = np.vstack([Xn, Z])
+        k = F.shape[1]
+        if self.forgetting < 1.0:
+            w = self.forgetting ** np.arange(k - 1, -1, -1)
+            decay = self.forgetting**k
+            self.T *= decay
+            self.G *= decay
+            self.count = self.count * decay + float(w.sum())
+        else:
+            w = np.ones(k)
+            self.count += k
+        Fw = F * w
+        self.G += Fw @ F.T
+        self.T += np.einsum("jk,ak,bk->jab", Fw, Wk, Wk, optimize=True)
+
+    def copy(self) -> QuadraticStats:
+        return QuadraticStats(self.n, self.m, self.forgetting, self.T.copy(), self.G.copy(), self.count)
+
+    def model(self, linear: SufficientStats) -> Sigma2Model | None:
+        """The sigma^2 predictor for the current least-squares fit of ``linear`` (the same
+        samples); None while there are too few samples or the fit is undefined."""
+        from scipy.optimize import nnls
+
+        p = self.G.shape[0]
+        if self.count <= p + 1 or linear.count <= linear.d:
+            return None
+        try:
+            fit = linear.fit()
+        except ValueError:
+            return None
+        M = np.hstack([np.eye(self.n), -fit.theta])
+        b = np.einsum("ia,jab,ib->j", M, self.T, M, optimize=True)  # sum_k g_j(z_k) |r_k|^2
+        # min |r^2 - g^T c|^2 over c >= 0 from the normal equations: G = L L^T
+        reg = 1e-12 * max(float(np.trace(self.G)), 1e-300)
+        try:
+            L = np.linalg.cholesky(self.G + reg * np.eye(p))
+        except np.linalg.LinAlgError:
+            return None
+        coef, _ = nnls(L.T, np.linalg.solve(L, b))
+        ssr = fit.sigma2 * self.n * (linear.count - linear.d)
+        return Sigma2Model(coef, ssr, float(linear.count), self.n, linear.d)
+
+
+@dataclass(frozen=True)
+class Sigma2Model:
+    """Predicts the sigma^2 after appending plan columns (see the module text): ``coef`` (p,)
+    of the squared one-step residual (summed over states) on g(z); ``ssr`` the current fit's
+    residual sum of squares over ``count`` samples of n states and d regressors."""
+
+    coef: np.ndarray
+    ssr: float
+    count: float
+    n: int
+    d: int
+
+    def residual_energy(self, Zn: np.ndarray) -> np.ndarray:
+        """(H,) expected squared one-step residual, summed over states, at columns Zn (d, H)."""
+        return self.coef @ features(Zn)
+
+    def predict(self, Zn: np.ndarray) -> float:
+        """Expected sigma^2 of the data so far plus columns Zn (d, H) under today's model."""
+        Zn = np.asarray(Zn, float)
+        H = Zn.shape[1]
+        dof = self.n * (self.count + H - self.d)
+        ssr = self.ssr + float(np.sum(self.residual_energy(Zn)))
+        return max(ssr, 0.0) / dof if dof > 0 else float("inf")
+
+    def current(self) -> float:
+        """sigma^2 of the linear fit of the data so far (no plan): the identified one."""
+        return self.predict(np.zeros((self.d, 0)))
+
+
+AMPLITUDES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.0)
+
+
+@dataclass(frozen=True)
+class AmplitudeChoice:
+    """The amplitude kept: ``alpha`` (1 = the planner's plan, 0 = the quiet plan), the plan
+    ``v`` (H*m,), its predicted ``sigma2`` and predicted ``tr Gamma`` with it; ``table`` holds
+    (alpha, sigma2, tr Gamma) for every feasible amplitude tried."""
+
+    alpha: float
+    v: np.ndarray
+    sigma2: float
+    trace_gamma: float
+    table: tuple[tuple[float, float, float], ...]
+
+
+def quiet_plan(problem) -> np.ndarray:
+    """The feasible plan (H*m,) that flies closest to trim: least ``sum_t |x_t - x_trim|_1 +
+    |u_t - u_trim|_1`` (normalised units) under every constraint of ``problem``, by one LP;
+    holding the last input when the LP fails (e.g. no feasible plan)."""
+    from scipy.optimize import linprog
+
+    H, n, m, nv = problem.H, problem.n, problem.m, problem.nv
+    cons, spec = problem.constraints, problem.spec
+    x_ref = np.zeros(n) if spec.x_target is None else np.asarray(spec.x_target, float)
+    u_ref = np.clip(problem.u_prev if getattr(spec, "u_target", None) is None else spec.u_target,
+                    spec.u_min, spec.u_max)
+    G = problem.G[1:].reshape(H * n, nv)
+    c = (problem.Phi[1:] @ problem.x0).reshape(-1) - np.tile(x_ref, H)
+    ns = H * n
+    I_s, I_v = np.eye(ns), np.eye(nv)
+    Zs, Zv = np.zeros((ns, nv)), np.zeros((nv, ns))
+    A_ub = np.vstack([
+        np.hstack([G, -I_s, Zs]), np.hstack([-G, -I_s, Zs]),  # |x_t - x_ref| <= s
+        np.hstack([I_v, Zv, -I_v]), np.hstack([-I_v, Zv, -I_v]),  # |u_t - u_ref| <= t
+        np.hstack([cons.A_ub, np.zeros((cons.A_ub.shape[0], ns + nv))]),
+    ])
+    u_rep = np.tile(u_ref, H)
+    b_ub = np.concatenate([-c, c, u_rep, -u_rep, cons.b_ub])
+    A_eq = np.hstack([cons.A_eq, np.zeros((cons.A_eq.shape[0], ns + nv))]) if cons.b_eq.size else None
+    bounds = [(lo, hi) for lo, hi in zip(cons.lb, cons.ub)] + [(0, None)] * (ns + nv)
+    cost = np.concatenate([np.zeros(nv), np.ones(ns), np.ones(nv)])
+    try:
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=cons.b_eq if A_eq is not None else None,
+                      bounds=bounds, method="highs")
+    except ValueError:
+        res = None
+    if res is None or res.status != 0:
+        return problem.hold_plan()
+    return np.clip(res.x[:nv], cons.lb, cons.ub)
+
+
+def choose_amplitude(problem, v: np.ndarray, model: Sigma2Model, amplitudes=AMPLITUDES,
+                     tol: float = 1e-6) -> AmplitudeChoice:
+    """Scale the plan ``v`` of ``problem`` (a :class:`~input_design_ros.design.problem.DesignProblem`)
+    towards the quiet plan (:func:`quiet_plan`) by each of ``amplitudes`` and keep the one
+    whose predicted ``sigma2 tr W^-1`` is smallest.
+
+    ``v_a = q + a (v - q)`` is a convex combination of two plans, so its inputs stay in the box
+    and within the slew limits, and its predicted states within their bounds, whenever both
+    plans do; each candidate is checked against every constraint anyway and ``v`` itself is always
+    a candidate, so the choice is never less feasible than the planner's plan."""
+    from .design.problem import trace_gamma
+
+    v = np.asarray(v, float).reshape(-1)
+    quiet = quiet_plan(problem)
+    rows, best = [], None
+    for a in sorted({1.0, *(float(x) for x in amplitudes)}, reverse=True):
+        va = v if a == 1.0 else quiet + a * (v - quiet)
+        if a != 1.0 and problem.constraints.violation(va) > tol:
+            continue
+        s2 = model.predict(problem.z_new(va))
+        tg = trace_gamma(problem.information(va), s2)
+        rows.append((a, s2, tg))
+        if best is None or tg < best[3]:
+            best = (a, va, s2, tg)
+    return AmplitudeChoice(best[0], best[1], best[2], best[3], tuple(rows))

@@ -1,0 +1,105 @@
+"""validity_model: plans that account for the sigma^2 the linear model's validity will cost.
+
+Against a known plant whose one-step map has a quadratic term the linear model class cannot
+hold: with the feature the planner predicts the re-estimated sigma^2 of its own flown plan
+and flies one that ends with a lower sigma^2 and a lower paper objective than the plain plan."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from input_design_ros.design.planner import PlanSettings
+from input_design_ros.identification import SufficientStats
+from input_design_ros.session import IdentificationSession, SessionSettings
+from input_design_ros.validity import QuadraticStats, features
+
+A = np.array([[0.8, 0.2], [-0.2, 0.8]])
+B = np.array([[0.0], [0.5]])
+QUAD = 0.05  # x1' gains QUAD x2^2, x2' loses QUAD x1 x2: the square of the excursion, which no linear model holds
+NOISE = 0.01
+AMP = 0.4  # the initial flight's largest input: there the quadratic term is about the noise
+
+
+def step(x, u, rng):
+    quad = QUAD * np.array([x[1] ** 2, -x[0] * x[1]])
+    return A @ x + B @ u + quad + NOISE * rng.standard_normal(2)
+
+
+def fly(x, U, rng):
+    xs = [x]
+    for u in U:
+        xs.append(step(xs[-1], u, rng))
+    return np.array(xs).T  # (2, k+1)
+
+
+def initial_data(seed, k=200):
+    """Random held inputs of growing amplitude, up to AMP of the +-1 box: the data show the
+    residual's growth with excursion, but only up to a third of where a full plan goes."""
+    rng = np.random.default_rng(seed)
+    amp = np.linspace(0.02, AMP, k)
+    U = (amp * np.repeat(rng.uniform(-1, 1, k // 5), 5))[None, :]
+    X = fly(np.zeros(2), U.T, rng)
+    return X, U, rng
+
+
+SESSION = SessionSettings(("x1", "x2"), ("u",), 1.0, x_trim=np.zeros(2), u_trim=np.zeros(1), offset="none",
+                          max_kept=0, quadratic_stats=True)
+SETTINGS = PlanSettings(horizon_steps=80, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.full(1, 0.5), dt=1.0,
+                        ccp_max_iters=5)
+
+
+def flown_score(X0, U0, plan, rng, scaling):
+    """The refit on initial + flown data in the initial data's scaling (the paper's objective)."""
+    Xp = fly(X0[:, -1], plan.u, rng)
+    session = IdentificationSession.from_data(np.hstack([X0, Xp[:, 1:]]), np.hstack([U0, plan.u.T]), SESSION,
+                                              scaling=scaling)
+    return session.estimate()
+
+
+@pytest.mark.parametrize("method", ["sdp", "lp", "auto"])
+def test_validity_lowers_the_reestimated_sigma2_and_the_objective(method):
+    wins_sigma, wins_obj, preds = 0, 0, []
+    seeds = range(5)
+    for seed in seeds:
+        X0, U0, rng = initial_data(seed)
+        session = IdentificationSession.from_data(X0, U0, SESSION)
+        plain = session.plan(method, SETTINGS, X0[:, -1], U0[:, -1])
+        aware = session.plan(method, dataclasses.replace(SETTINGS, validity_model="quadratic"), X0[:, -1], U0[:, -1])
+        assert plain.amplitude == 1.0 and np.isnan(plain.predicted_sigma2)
+        for plan in (plain, aware):  # every command within the box and the slew limit
+            assert np.all(np.abs(plan.u) <= 1.0 + 1e-9)
+            steps = np.diff(np.vstack([U0[:, -1:].T, plan.u]), axis=0)
+            assert np.all(np.abs(steps) <= 0.5 + 1e-9)
+        state = rng.bit_generator.state
+        e_plain = flown_score(X0, U0, plain, rng, session.scaling)
+        rng.bit_generator.state = state  # the same noise for both flights
+        e_aware = flown_score(X0, U0, aware, rng, session.scaling)
+        wins_sigma += e_aware.sigma2 < e_plain.sigma2
+        wins_obj += e_aware.trace_cov < e_plain.trace_cov
+        preds.append((aware.predicted_sigma2, e_aware.sigma2))
+    assert wins_sigma == len(seeds) and wins_obj == len(seeds), (wins_sigma, wins_obj)
+    # the prediction is of the flown data's sigma^2 (unnormalised here: offset none, ranges of the data)
+    ratio = np.array([p / a for p, a in preds])
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+
+
+def test_the_residual_growth_model_recovers_a_known_law():
+    """Squared residuals that grow as 1 + 4 z1^2 + 9 z2^4 (the linear model exact) are fitted
+    from the statistics alone, for the current fit."""
+    rng = np.random.default_rng(0)
+    k = 20000
+    Z = rng.uniform(-1, 1, (2, k))
+    sd = np.sqrt((1 + 4 * Z[0] ** 2 + 9 * Z[1] ** 4))  # residual energy of one state
+    Xn = 0.5 * Z[:1] + 0.1 * Z[1:] + 0.01 * sd * rng.standard_normal(k)
+    quad = QuadraticStats(1, 1)
+    quad.add_block(Z[:1], Z[1:], Xn)
+    model = quad.model(SufficientStats.from_data(Z[:1], Z[1:], Xn))
+    assert features(np.zeros((2, 1))).shape == (5, 1)
+    assert np.all(model.coef >= 0)
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, -0.5], [-0.8, 0.9]]).T
+    law = 1e-4 * (1 + 4 * pts[0] ** 2 + 9 * pts[1] ** 4)
+    np.testing.assert_allclose(model.residual_energy(pts), law, rtol=0.25)
+    # and it extrapolates with the law's own growth, not linearly: twice the largest input seen
+    far = np.array([[0.0], [2.0]])
+    assert model.residual_energy(far)[0] == pytest.approx(1e-4 * (1 + 9 * 16), rel=0.3)
