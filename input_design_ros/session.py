@@ -81,7 +81,7 @@ class SessionSettings:
     model: :data:`LEAST_SQUARES` or :data:`DMDC` with its ``dmdc_*`` settings (see
     :class:`~input_design_ros.dmdc_online.StreamingDMDc`); quadratic_stats: a least-squares session
     also keeps the statistics of the quadratic residual model
-    (:class:`~input_design_ros.validity.QuadraticStats`, O(p^2) per sample, p ~ d^2 / 2) that
+    (:class:`~input_design_ros.validity.QuadraticStats`, O((2d + 1)(n + d)^2) per sample) that
     plans with ``validity_model: quadratic`` need."""
 
     state_names: tuple[str, ...]

@@ -7,22 +7,23 @@ quadratic products of the states remove it), so a plan at the full limits lowers
 and raises the re-estimated sigma^2 - on the C172 over epochs by more, so the paper's objective
 rose.  An engineer would fly smaller where the model is worse; this module says how much worse.
 
-Model of the data (normalised coordinates, fitted on every sample so far, O(p^2) statistics):
+Model of the residual (normalised coordinates, O(d^3) statistics over every sample so far):
 
-    x' = Theta_q zeta(z) + e,   zeta(z) = [z; 1; z_i z_j (i <= j)],   e ~ (0, sigma_e^2 I)
+    E |x' - Theta z|^2 = g(z)^T c,   g(z) = [1, z_j^2, z_j^4 (each of the d regressors)],  c >= 0
 
-i.e. the linear model plus an intercept and every quadratic monomial of ``z = [x; u]``
-(ridge-regularised, so a monomial the data never excited predicts nothing).  For a candidate
-plan with predicted columns ``Zn`` (d, H), :meth:`Sigma2Model.predict` gives the sigma^2 that
-the *linear* refit on old data plus the plan would have if the plan's next states followed the
-quadratic model: the expected residual sum of squares of that refit,
-
-    SSR = tr(Y Y^T) - tr(Y Z^T (Z Z^T)^-1 Z Y^T),   Y_new = Theta_q zeta(Zn) + E,
-
-with the old data's own statistics and the noise's expectation (``H - leverage`` per state),
-divided by ``n (N + H - d)`` as :class:`~input_design_ros.identification.LeastSquaresFit` does.
-The planner then scales its plan towards a quiet one and keeps the amplitude whose
-``sigma2_pred tr (W + Zn Zn^T)^-1`` is smallest (:func:`choose_amplitude`).
+the squared one-step residual of the *current* fit Theta, summed over states, regressed on the
+squares and fourth powers of each scaled deviation (a model error grows the residual with z^2,
+a quadratic nonlinearity with z^4; non-negative least squares, so a signal whose excursion never
+raised the residual predicts nothing and the prediction grows with the excursion).  Fitting
+r^2 rather than the quadratic terms themselves is deliberate: a regression of x' on every
+quadratic monomial (d^2/2 of them) fitted the C172's initial data well and predicted a flown
+plan's next states 20-70x worse than the linear model.  For a candidate plan with predicted
+columns ``Zn`` (d, H), :meth:`Sigma2Model.predict` gives ``(SSR + sum_t g(z_t)^T c) /
+(n (N + H - d))``, the sigma^2 of a refit if the refit absorbed none of the new residual (a
+conservative figure: on the C172's first plan it predicted 5.5e-5 where the refit gave 4.8e-5).
+The planner then scales its plan towards the quietest feasible plan (:func:`quiet_plan`) and
+keeps the amplitude whose ``sigma2_pred tr (W + Zn Zn^T)^-1`` is smallest
+(:func:`choose_amplitude`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .identification import SufficientStats
+
 
 def n_features(d: int) -> int:
     """Length of g(z) for d regressors: 1, then z_j^2 and z_j^4 for each."""
@@ -157,31 +159,37 @@ class AmplitudeChoice:
     table: tuple[tuple[float, float, float], ...]
 
 
+QUIET_STATE_STEPS = 10  # predicted states the quiet plan keeps near trim: every H/10-th step
+
+
 def quiet_plan(problem) -> np.ndarray:
     """The feasible plan (H*m,) that flies closest to trim: least ``sum_t |x_t - x_trim|_1 +
-    |u_t - u_trim|_1`` (normalised units) under every constraint of ``problem``, by one LP;
+    |u_t - u_trim|_1`` (normalised units; the states at :data:`QUIET_STATE_STEPS` evenly spaced
+    steps, which keeps the LP small) under every constraint of ``problem``, by one sparse LP;
     holding the last input when the LP fails (e.g. no feasible plan)."""
+    import scipy.sparse as sp
     from scipy.optimize import linprog
 
-    H, n, m, nv = problem.H, problem.n, problem.m, problem.nv
+    H, n, nv = problem.H, problem.n, problem.nv
     cons, spec = problem.constraints, problem.spec
     x_ref = np.zeros(n) if spec.x_target is None else np.asarray(spec.x_target, float)
-    u_ref = np.clip(problem.u_prev if getattr(spec, "u_target", None) is None else spec.u_target,
-                    spec.u_min, spec.u_max)
-    G = problem.G[1:].reshape(H * n, nv)
-    c = (problem.Phi[1:] @ problem.x0).reshape(-1) - np.tile(x_ref, H)
-    ns = H * n
-    I_s, I_v = np.eye(ns), np.eye(nv)
-    Zs, Zv = np.zeros((ns, nv)), np.zeros((nv, ns))
-    A_ub = np.vstack([
-        np.hstack([G, -I_s, Zs]), np.hstack([-G, -I_s, Zs]),  # |x_t - x_ref| <= s
-        np.hstack([I_v, Zv, -I_v]), np.hstack([-I_v, Zv, -I_v]),  # |u_t - u_ref| <= t
-        np.hstack([cons.A_ub, np.zeros((cons.A_ub.shape[0], ns + nv))]),
-    ])
+    u_ref = np.clip(problem.u_prev if spec.u_target is None else spec.u_target, spec.u_min, spec.u_max)
+    steps = np.unique(np.linspace(1, H, min(H, QUIET_STATE_STEPS)).round().astype(int))
+    G = problem.G[steps].reshape(-1, nv)
+    c = (problem.Phi[steps] @ problem.x0).reshape(-1) - np.tile(x_ref, steps.size)
+    ns = G.shape[0]
+    I_s, I_v = sp.identity(ns, format="csr"), sp.identity(nv, format="csr")
+    A_ub = sp.bmat([
+        [G, -I_s, None], [-G, -I_s, None],  # |x_t - x_ref| <= s
+        [I_v, None, -I_v], [-I_v, None, -I_v],  # |u_t - u_ref| <= t
+        [sp.csr_matrix(cons.A_ub), sp.csr_matrix((cons.A_ub.shape[0], ns)), sp.csr_matrix((cons.A_ub.shape[0], nv))],
+    ], format="csr")
     u_rep = np.tile(u_ref, H)
     b_ub = np.concatenate([-c, c, u_rep, -u_rep, cons.b_ub])
-    A_eq = np.hstack([cons.A_eq, np.zeros((cons.A_eq.shape[0], ns + nv))]) if cons.b_eq.size else None
-    bounds = [(lo, hi) for lo, hi in zip(cons.lb, cons.ub)] + [(0, None)] * (ns + nv)
+    A_eq = sp.hstack([cons.A_eq, sp.csr_matrix((cons.A_eq.shape[0], ns + nv))], format="csr") \
+        if cons.b_eq.size else None
+    bounds = np.column_stack([np.concatenate([cons.lb, np.zeros(ns + nv)]),
+                              np.concatenate([cons.ub, np.full(ns + nv, np.inf)])])
     cost = np.concatenate([np.zeros(nv), np.ones(ns), np.ones(nv)])
     try:
         res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=cons.b_eq if A_eq is not None else None,

@@ -90,7 +90,7 @@ def test_the_residual_growth_model_recovers_a_known_law():
     rng = np.random.default_rng(0)
     k = 20000
     Z = rng.uniform(-1, 1, (2, k))
-    sd = np.sqrt((1 + 4 * Z[0] ** 2 + 9 * Z[1] ** 4))  # residual energy of one state
+    sd = np.sqrt(1 + 4 * Z[0] ** 2 + 9 * Z[1] ** 4)  # residual energy of one state
     Xn = 0.5 * Z[:1] + 0.1 * Z[1:] + 0.01 * sd * rng.standard_normal(k)
     quad = QuadraticStats(1, 1)
     quad.add_block(Z[:1], Z[1:], Xn)

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..identification import LeastSquaresFit, Scaling
+from ..validity import AMPLITUDES, Sigma2Model, choose_amplitude
 from . import baselines
 from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
 from .solvers import one_blas_thread
-from ..validity import AMPLITUDES, Sigma2Model, choose_amplitude
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
@@ -275,6 +275,8 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
         if sigma2_model is None:
             notes.append("validity_model: no sigma^2 predictor yet (too few samples or statistics "
                          "not kept); the plan is unscaled")
+        elif past(deadline):
+            notes.append("validity_model: deadline reached; the plan is unscaled")
         else:
             choice = choose_amplitude(problem, res.u.reshape(-1), sigma2_model, settings.validity_amplitudes)
             res.u = problem.inputs(choice.v).copy()
