@@ -39,6 +39,9 @@ class EpochRecord:
     solve_time_s: float
     status: str
     iterations: int
+    sigma2: float = float("nan")  # re-estimated after the epoch (normalised)
+    amplitude: float = 1.0  # validity_model: the plan's mean amplitude kept (1 = as optimised)
+    predicted_sigma2: float = float("nan")  # validity_model: the sigma^2 the plan predicted
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -105,7 +108,8 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
     est = session.estimate()
     run.records.append(EpochRecord(0, int(est.samples), est.samples * plant.dt, float("nan"),
                                    est.trace_gamma, est.trace_cov, est.rmse,
-                                   truth_rmse(est.fit, est.scaling, truth), 0.0, "initial", 0))
+                                   truth_rmse(est.fit, est.scaling, truth), 0.0, "initial", 0,
+                                   sigma2=est.sigma2))
     warm = None
     for e in range(1, epochs + 1):
         t0 = time.perf_counter()
@@ -119,7 +123,8 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
         est = session.estimate()
         rec = EpochRecord(e, int(est.samples), est.samples * plant.dt, plan.objective,
                           est.trace_gamma, est.trace_cov, est.rmse,
-                          truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations)
+                          truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations,
+                          sigma2=est.sigma2, amplitude=plan.amplitude, predicted_sigma2=plan.predicted_sigma2)
         run.records.append(rec)
         run.plans.append(plan)
         if on_epoch is not None:

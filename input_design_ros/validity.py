@@ -148,15 +148,16 @@ AMPLITUDES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.0)
 
 @dataclass(frozen=True)
 class AmplitudeChoice:
-    """The amplitude kept: ``alpha`` (1 = the planner's plan, 0 = the quiet plan), the plan
-    ``v`` (H*m,), its predicted ``sigma2`` and predicted ``tr Gamma`` with it; ``table`` holds
-    (alpha, sigma2, tr Gamma) for every feasible amplitude tried."""
+    """The amplitude kept: ``alpha`` the mean of ``per_input`` (m,) (1 = the planner's plan, 0 =
+    the quiet plan), the plan ``v`` (H*m,), its predicted ``sigma2`` and predicted ``tr Gamma``
+    with it; ``table`` holds (alpha, sigma2, tr Gamma) for every feasible common amplitude."""
 
     alpha: float
     v: np.ndarray
     sigma2: float
     trace_gamma: float
     table: tuple[tuple[float, float, float], ...]
+    per_input: np.ndarray | None = None
 
 
 QUIET_STATE_STEPS = 10  # predicted states the quiet plan keeps near trim: every H/10-th step
@@ -202,12 +203,15 @@ def quiet_plan(problem) -> np.ndarray:
 
 
 def choose_amplitude(problem, v: np.ndarray, model: Sigma2Model, amplitudes=AMPLITUDES,
-                     tol: float = 1e-6) -> AmplitudeChoice:
+                     tol: float = 1e-6, per_input: bool = True) -> AmplitudeChoice:
     """Scale the plan ``v`` of ``problem`` (a :class:`~input_design_ros.design.problem.DesignProblem`)
     towards the quiet plan (:func:`quiet_plan`) by each of ``amplitudes`` and keep the one
-    whose predicted ``sigma2 tr W^-1`` is smallest.
+    whose predicted ``sigma2 tr W^-1`` is smallest; then (``per_input``) try each input's own
+    amplitude from the same list, coordinate by coordinate, keeping what lowers it (the
+    nonlinearity sits in some states, driven by some inputs: a rudder that excites sideslip
+    may need scaling where the elevator does not).
 
-    ``v_a = q + a (v - q)`` is a convex combination of two plans, so its inputs stay in the box
+    ``v_a = q + a (v - q)`` (per input) is a convex combination of two plans, so its inputs stay in the box
     and within the slew limits, and its predicted states within their bounds, whenever both
     plans do; each candidate is checked against every constraint anyway and ``v`` itself is always
     a candidate, so the choice is never less feasible than the planner's plan."""
@@ -215,14 +219,39 @@ def choose_amplitude(problem, v: np.ndarray, model: Sigma2Model, amplitudes=AMPL
 
     v = np.asarray(v, float).reshape(-1)
     quiet = quiet_plan(problem)
-    rows, best = [], None
-    for a in sorted({1.0, *(float(x) for x in amplitudes)}, reverse=True):
-        va = v if a == 1.0 else quiet + a * (v - quiet)
-        if a != 1.0 and problem.constraints.violation(va) > tol:
-            continue
+    m = problem.m
+    grid = sorted({1.0, *(float(x) for x in amplitudes)}, reverse=True)
+
+    def score(alpha):
+        va = quiet + np.tile(alpha, problem.H) * (v - quiet)
+        if np.all(alpha == 1.0):
+            va = v
+        elif problem.constraints.violation(va) > tol:
+            return None
         s2 = model.predict(problem.z_new(va))
-        tg = trace_gamma(problem.information(va), s2)
-        rows.append((a, s2, tg))
-        if best is None or tg < best[3]:
-            best = (a, va, s2, tg)
-    return AmplitudeChoice(best[0], best[1], best[2], best[3], tuple(rows))
+        return va, s2, trace_gamma(problem.information(va), s2)
+
+    rows, best = [], None
+    for a in grid:  # one amplitude for every input
+        alpha = np.full(m, a)
+        got = score(alpha)
+        if got is None:
+            continue
+        rows.append((a, got[1], got[2]))
+        if best is None or got[2] < best[3]:
+            best = (alpha, *got)
+    if per_input and m > 1:  # then each input's own, coordinate by coordinate
+        for _ in range(2):
+            improved = False
+            for j in range(m):
+                for a in grid:
+                    if a == best[0][j]:
+                        continue
+                    alpha = best[0].copy()
+                    alpha[j] = a
+                    got = score(alpha)
+                    if got is not None and got[2] < best[3] * (1 - 1e-9):
+                        best, improved = (alpha, *got), True
+            if not improved:
+                break
+    return AmplitudeChoice(float(np.mean(best[0])), best[1], best[2], best[3], tuple(rows), best[0])
