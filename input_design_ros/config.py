@@ -292,6 +292,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         x_envelope=_get(params, "x_envelope"), u_amplitude=u_amplitude, x_bounds_from_start=x_from_start,
         deadline_s=_get(params, "deadline_s"), sdp_solver=_get(params, "sdp_solver"),
         validity_model=_get(params, "validity_model"), validity_amplitudes=amplitudes,
+        validity_buildup=_get(params, "validity_buildup"),
     )
 
 

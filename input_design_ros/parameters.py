@@ -124,6 +124,9 @@ PARAMETERS: tuple[Param, ...] = (
        _PLAN, choices=("off", "quadratic")),
     _p("validity_amplitudes", DOUBLES, [1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.0], "validity_model: the "
        "amplitudes tried (1 = the plan as optimised, 0 = hold the last input; 1 is always tried)", _PLAN),
+    _p("validity_buildup", DOUBLE, 0.0, "validity_model: > 0 tries only amplitudes whose predicted states stay "
+       "within this many times the furthest excursion from trim seen so far (the quiet plan always); 0 = off",
+       _PLAN, minimum=0.0),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),

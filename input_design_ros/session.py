@@ -426,6 +426,10 @@ class IdentificationSession:
             model = None
             if settings.validity_model != "off" and snap.quadratic is not None:
                 model = snap.quadratic.model(snap.stats)
+                if model is not None and settings.validity_buildup and snap.envelope is not None:
+                    sc = est.scaling
+                    model = dataclasses.replace(model, seen=np.vstack([sc.x(snap.envelope[0]), sc.x(snap.envelope[1])]),
+                                                buildup=settings.validity_buildup)
             return plan_inputs(method, est.fit, snap.stats.ZZ, est.scaling, x0, u_prev, settings,
                                warm_start=warm_start, sigma2_model=model)
         sc, k = est.scaling, red.basis.k

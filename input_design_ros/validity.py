@@ -125,6 +125,17 @@ class Sigma2Model:
     count: float
     n: int
     d: int
+    # build-up: (2, n) lowest and highest state seen (normalised); a plan whose predicted states
+    # go further from trim than ``buildup`` x the furthest seen is not trusted (0: off)
+    seen: np.ndarray | None = None
+    buildup: float = 0.0
+
+    def trusted(self, X: np.ndarray, ref: np.ndarray) -> bool:
+        """Whether predicted states X (H, n) stay within the build-up bound about ref (n,)."""
+        if not self.buildup or self.seen is None:
+            return True
+        far = np.maximum(np.abs(self.seen[0] - ref), np.abs(self.seen[1] - ref))
+        return bool(np.all(np.max(np.abs(X - ref), axis=0) <= self.buildup * far + 1e-12))
 
     def residual_energy(self, Zn: np.ndarray) -> np.ndarray:
         """(H,) expected squared one-step residual, summed over states, at columns Zn (d, H)."""
@@ -222,11 +233,15 @@ def choose_amplitude(problem, v: np.ndarray, model: Sigma2Model, amplitudes=AMPL
     m = problem.m
     grid = sorted({1.0, *(float(x) for x in amplitudes)}, reverse=True)
 
-    def score(alpha):
+    ref = np.zeros(problem.n) if problem.spec.x_target is None else np.asarray(problem.spec.x_target, float)
+
+    def score(alpha, untrusted_ok=False):
         va = quiet + np.tile(alpha, problem.H) * (v - quiet)
         if np.all(alpha == 1.0):
             va = v
         elif problem.constraints.violation(va) > tol:
+            return None
+        if not (untrusted_ok or np.all(alpha == 0.0) or model.trusted(problem.states(va)[1:], ref)):
             return None
         s2 = model.predict(problem.z_new(va))
         return va, s2, trace_gamma(problem.information(va), s2)
@@ -240,6 +255,8 @@ def choose_amplitude(problem, v: np.ndarray, model: Sigma2Model, amplitudes=AMPL
         rows.append((a, got[1], got[2]))
         if best is None or got[2] < best[3]:
             best = (alpha, *got)
+    if best is None:  # neither the quiet plan nor any trusted amplitude: the plan as optimised
+        best = (np.ones(m), *score(np.ones(m), untrusted_ok=True))
     if per_input and m > 1:  # then each input's own, coordinate by coordinate
         for _ in range(2):
             improved = False

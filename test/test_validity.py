@@ -103,3 +103,15 @@ def test_the_residual_growth_model_recovers_a_known_law():
     # and it extrapolates with the law's own growth, not linearly: twice the largest input seen
     far = np.array([[0.0], [2.0]])
     assert model.residual_energy(far)[0] == pytest.approx(1e-4 * (1 + 9 * 16), rel=0.3)
+
+
+def test_buildup_keeps_the_plan_within_its_multiple_of_the_excursions_seen():
+    X0, U0, rng = initial_data(0)
+    session = IdentificationSession.from_data(X0, U0, SESSION)
+    settings = dataclasses.replace(SETTINGS, validity_model="quadratic", validity_buildup=1.0)
+    plan = session.plan("auto", settings, X0[:, -1], U0[:, -1])
+    free = session.plan("auto", dataclasses.replace(settings, validity_buildup=0.0), X0[:, -1], U0[:, -1])
+    lo, hi = session.envelope()
+    far = np.maximum(np.abs(lo), np.abs(hi))  # trim is 0 here
+    assert np.all(np.max(np.abs(plan.x[1:]), axis=0) <= far + 1e-9) or plan.amplitude == 0.0
+    assert np.any(np.max(np.abs(free.x[1:]), axis=0) > far)  # without it the plan goes further

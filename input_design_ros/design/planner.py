@@ -48,7 +48,9 @@ class PlanSettings:
     validity_model: ``quadratic`` scales every planner's plan towards the quietest feasible plan by
     the one of ``validity_amplitudes`` whose tr Gamma is smallest with the sigma^2 predicted after
     flying it (see :mod:`input_design_ros.validity`; the session supplies the predictor); ``off``
-    plans with the identified sigma^2 alone.
+    plans with the identified sigma^2 alone.  validity_buildup > 0: amplitudes whose predicted
+    states go further from trim than this many times the furthest seen are not tried (the
+    flight-test build-up; the quiet plan always is).
     """
 
     horizon_steps: int
@@ -79,6 +81,7 @@ class PlanSettings:
     sdp_solver: str = "ipm"
     validity_model: str = "off"
     validity_amplitudes: tuple[float, ...] = AMPLITUDES
+    validity_buildup: float = 0.0
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -254,22 +257,7 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
         for b in settings.starts:
             u = baseline_inputs(b, settings, u_prev, fit.m, seed, deadline)
             init.append(scaling.u(u.T).T.reshape(-1))
-    iters, tol = settings.ccp_max_iters, settings.ccp_tol
-    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)
-    if method == "auto":
-        res = _auto(problem, init, iters, tol, seed, deadline)
-    elif method == "sdp" and settings.sdp_init == "fw":
-        # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
-        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
-        if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
-            res = start
-            res.method = "sdp"
-        else:
-            res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol,
-                           seed, **kw)
-            res.solver_violation = max(res.solver_violation, start.solver_violation)
-    else:
-        res = plan_ccp(problem, method, init, iters, tol, seed, **kw)
+    res = _solve(method, problem, init, settings, seed, deadline)
     choice = None
     if settings.validity_model == "quadratic" and res.ok:
         if sigma2_model is None:
@@ -287,6 +275,24 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
     if choice is not None:
         plan.amplitude, plan.predicted_sigma2 = choice.alpha, choice.sigma2
     return plan
+
+
+def _solve(method, problem, init, settings, seed, deadline) -> PlanResult:
+    """Run planner ``method`` on ``problem`` from the starts ``init``."""
+    iters, tol = settings.ccp_max_iters, settings.ccp_tol
+    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)
+    if method == "auto":
+        return _auto(problem, init, iters, tol, seed, deadline)
+    if method == "sdp" and settings.sdp_init == "fw":
+        # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
+        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
+        if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
+            start.method = "sdp"
+            return start
+        res = plan_ccp(problem, "sdp", [start.u.reshape(-1)] if start.ok else init, iters, tol, seed, **kw)
+        res.solver_violation = max(res.solver_violation, start.solver_violation)
+        return res
+    return plan_ccp(problem, method, init, iters, tol, seed, **kw)
 
 
 def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, settings: PlanSettings,
