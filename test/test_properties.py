@@ -8,6 +8,7 @@ Example counts are kept small (CI cost), deadline=None (the machine is shared an
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -17,6 +18,7 @@ from hypothesis import strategies as st
 from input_design_ros.design import baselines
 from input_design_ros.design.planner import PlanSettings, build_problem, plan_inputs
 from input_design_ros.identification import Scaling, SufficientStats, fit_least_squares
+from input_design_ros.validity import QuadraticStats
 
 # derandomize: the same examples on every run (CI must not flake on a new draw); database=None:
 # nothing written into the tree.  Raise max_examples locally to search harder.
@@ -126,6 +128,24 @@ def test_every_plan_within_box_and_slew_from_last_input(seed, n, m, H, method):
     assert plan.u.shape == (H, m)
     _assert_within(plan.u, u_prev, lo, hi, s.delta_max)
     assert np.isfinite(plan.objective)
+
+
+@PLANS
+@given(seed=seeds, n=st.integers(1, 3), m=st.integers(1, 2), H=st.integers(2, 10),
+       method=st.sampled_from(["sdp", "lp", "auto"]))
+def test_validity_scaled_plans_within_box_and_slew_from_last_input(seed, n, m, H, method):
+    """validity_model: the amplitude chosen keeps every command within its limits."""
+    fit, W, scaling, x0, u_prev, s = _plan_case(seed, n, m, H)
+    X, U = _model(np.random.default_rng(seed), n, m)  # the data _plan_case identified from
+    Xs, Us, Xn = scaling.x(X[:, :-1]), scaling.u(U), scaling.x(X[:, 1:])
+    quad = QuadraticStats(n, m)
+    quad.add_block(Xs, Us, Xn)
+    model = quad.model(SufficientStats.from_data(Xs, Us, Xn))
+    plan = plan_inputs(method, fit, W, scaling, x0, u_prev, dataclasses.replace(s, validity_model="quadratic"),
+                       sigma2_model=model)
+    lo, hi = s.input_box()
+    _assert_within(plan.u, u_prev, lo, hi, s.delta_max)
+    assert 0.0 <= plan.amplitude <= 1.0
 
 
 @FAST
