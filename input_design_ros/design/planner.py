@@ -3,7 +3,8 @@ planner node call.
 
 The model and statistics come in normalised coordinates (a :class:`Scaling`); bounds, states
 and the returned plan are in the data's own units.  ``objective`` is the predicted
-``tr Gamma`` in normalised units after the plan is flown, with the identified ``sigma2``.
+``tr Gamma`` in normalised units after the plan is flown, with the identified ``sigma2`` (with
+``validity_model``, with the sigma^2 predicted after the plan).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ..identification import LeastSquaresFit, Scaling
 from ..validity import AMPLITUDES, Sigma2Model, choose_amplitude
 from . import baselines
 from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
-from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
+from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to, trace_gamma
 from .solvers import one_blas_thread
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
@@ -274,6 +275,8 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
     plan = _finalise(res, problem, scaling, settings, u_prev, t0)
     if choice is not None:
         plan.amplitude, plan.predicted_sigma2 = choice.alpha, choice.sigma2
+        # the prediction the plan was chosen by: tr Gamma with the sigma^2 it will leave
+        plan.objective = trace_gamma(problem.information(scaling.u(plan.u.T).T.reshape(-1)), choice.sigma2)
     return plan
 
 
