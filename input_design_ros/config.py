@@ -293,6 +293,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         deadline_s=_get(params, "deadline_s"), sdp_solver=_get(params, "sdp_solver"),
         validity_model=_get(params, "validity_model"), validity_amplitudes=amplitudes,
         validity_buildup=_get(params, "validity_buildup"),
+        validity_significance=_get(params, "validity_significance"),
     )
 
 

@@ -127,6 +127,9 @@ PARAMETERS: tuple[Param, ...] = (
     _p("validity_buildup", DOUBLE, 0.0, "validity_model: > 0 tries only amplitudes whose predicted states stay "
        "within this many times the furthest excursion from trim seen so far (the quiet plan always); 0 = off",
        _PLAN, minimum=0.0),
+    _p("validity_significance", DOUBLE, 0.0, "validity_model: > 0 counts the residual's growth only when its "
+       "terms are jointly significant at this level (0.003: 3 sigma; keeps a near-linear plant's plans whole, "
+       "but on the C172 loses most of the gain); 0 = as estimated", _PLAN, minimum=0.0, maximum=1.0),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),

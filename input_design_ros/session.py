@@ -425,7 +425,7 @@ class IdentificationSession:
                 settings = within_envelope(settings, *snap.envelope)
             model = None
             if settings.validity_model != "off" and snap.quadratic is not None:
-                model = snap.quadratic.model(snap.stats)
+                model = snap.quadratic.model(snap.stats, settings.validity_significance)
                 if model is not None and settings.validity_buildup and snap.envelope is not None:
                     sc = est.scaling
                     model = dataclasses.replace(model, seen=np.vstack([sc.x(snap.envelope[0]), sc.x(snap.envelope[1])]),

@@ -14,7 +14,8 @@ Model of the residual (normalised coordinates, O(d^3) statistics over every samp
 the squared one-step residual of the *current* fit Theta, summed over states, regressed on the
 squares and fourth powers of each scaled deviation (a model error grows the residual with z^2,
 a quadratic nonlinearity with z^4; non-negative least squares, so a signal whose excursion never
-raised the residual predicts nothing and the prediction grows with the excursion).  Fitting
+raised the residual predicts nothing and the prediction grows with the excursion; optionally
+the growth terms count only when jointly significant, see :func:`_growth_significant`).  Fitting
 r^2 rather than the quadratic terms themselves is deliberate: a regression of x' on every
 quadratic monomial (d^2/2 of them) fitted the C172's initial data well and predicted a flown
 plan's next states 20-70x worse than the linear model.  For a candidate plan with predicted
@@ -89,9 +90,11 @@ class QuadraticStats:
     def copy(self) -> QuadraticStats:
         return QuadraticStats(self.n, self.m, self.forgetting, self.T.copy(), self.G.copy(), self.count)
 
-    def model(self, linear: SufficientStats) -> Sigma2Model | None:
+    def model(self, linear: SufficientStats, significance: float = 0.0) -> Sigma2Model | None:
         """The sigma^2 predictor for the current least-squares fit of ``linear`` (the same
-        samples); None while there are too few samples or the fit is undefined."""
+        samples); None while there are too few samples or the fit is undefined.
+        ``significance`` > 0: the growth terms count only if jointly significant at that level
+        (below)."""
         from scipy.optimize import nnls
 
         p = self.G.shape[0]
@@ -110,8 +113,30 @@ class QuadraticStats:
         except np.linalg.LinAlgError:
             return None
         coef, _ = nnls(L.T, np.linalg.solve(L, b))
+        if significance > 0 and not _growth_significant(coef, self.G, self.T[0], M, self.count, reg,
+                                                        significance):
+            coef = np.zeros(p)
+            coef[0] = max(b[0] / self.G[0, 0], 0.0)  # the mean squared residual, no growth
         ssr = fit.sigma2 * self.n * (linear.count - linear.d)
         return Sigma2Model(coef, ssr, float(linear.count), self.n, linear.d)
+
+
+def _growth_significant(coef, G, T0, M, count, reg, level) -> bool:
+    """Whether the growth terms ``coef[1:]`` are jointly significant at ``level``: with Gaussian
+    residuals of second moment S, Var |r|^2 = 2 tr S^2, so Cov(c) ~ 2 tr S^2 G^-1, and their Wald
+    statistic must clear chi^2 (2d dof).  NNLS estimates of terms that are truly 0 are >= 0, so
+    without this a linear plant always "grows" a little and its plans shrink for nothing."""
+    from scipy.stats import chi2
+
+    p = G.shape[0]
+    S = M @ T0 @ M.T / count
+    cov = 2.0 * float(np.sum(S * S)) * np.linalg.inv(G + reg * np.eye(p))
+    cg = coef[1:]
+    try:
+        wald = float(cg @ np.linalg.solve(cov[1:, 1:], cg))
+    except np.linalg.LinAlgError:
+        return False
+    return wald > chi2.ppf(1.0 - level, p - 1)
 
 
 @dataclass(frozen=True)

@@ -18,28 +18,27 @@ A = np.array([[0.8, 0.2], [-0.2, 0.8]])
 B = np.array([[0.0], [0.5]])
 QUAD = 0.05  # x1' gains QUAD x2^2, x2' loses QUAD x1 x2: the square of the excursion, which no linear model holds
 NOISE = 0.01
-AMP = 0.4  # the initial flight's largest input: there the quadratic term is about the noise
+AMP = 0.8  # the initial flight's largest input: its data show the growth, at smaller excursions than a plan's
 
 
-def step(x, u, rng):
-    quad = QUAD * np.array([x[1] ** 2, -x[0] * x[1]])
+def step(x, u, rng, q=QUAD):
+    quad = q * np.array([x[1] ** 2, -x[0] * x[1]])
     return A @ x + B @ u + quad + NOISE * rng.standard_normal(2)
 
 
-def fly(x, U, rng):
+def fly(x, U, rng, q=QUAD):
     xs = [x]
     for u in U:
-        xs.append(step(xs[-1], u, rng))
+        xs.append(step(xs[-1], u, rng, q))
     return np.array(xs).T  # (2, k+1)
 
 
-def initial_data(seed, k=200):
-    """Random held inputs of growing amplitude, up to AMP of the +-1 box: the data show the
-    residual's growth with excursion, but only up to a third of where a full plan goes."""
+def initial_data(seed, k=200, q=QUAD):
+    """Random held inputs of growing amplitude, up to AMP of the +-1 box."""
     rng = np.random.default_rng(seed)
     amp = np.linspace(0.02, AMP, k)
     U = (amp * np.repeat(rng.uniform(-1, 1, k // 5), 5))[None, :]
-    X = fly(np.zeros(2), U.T, rng)
+    X = fly(np.zeros(2), U.T, rng, q)
     return X, U, rng
 
 
@@ -115,3 +114,22 @@ def test_buildup_keeps_the_plan_within_its_multiple_of_the_excursions_seen():
     far = np.maximum(np.abs(lo), np.abs(hi))  # trim is 0 here
     assert np.all(np.max(np.abs(plan.x[1:]), axis=0) <= far + 1e-9) or plan.amplitude == 0.0
     assert np.any(np.max(np.abs(free.x[1:]), axis=0) > far)  # without it the plan goes further
+
+
+def test_a_linear_plant_is_not_shrunk_with_the_significance_test():
+    """Without a nonlinearity the squared residuals do not grow: with validity_significance the
+    growth terms are not significant, so the plan is the plain one (without the test, chance
+    growth - NNLS estimates of zero terms are >= 0 - shrinks some plans: checked below)."""
+    shrunk_without = 0
+    for seed in range(5):
+        X0, U0, rng = initial_data(seed, q=0.0)
+        session = IdentificationSession.from_data(X0, U0, SESSION)
+        plain = session.plan("sdp", SETTINGS, X0[:, -1], U0[:, -1])
+        aware_settings = dataclasses.replace(SETTINGS, validity_model="quadratic")
+        shrunk_without += session.plan("sdp", aware_settings, X0[:, -1], U0[:, -1]).amplitude < 1.0
+        aware = session.plan("sdp", dataclasses.replace(aware_settings, validity_significance=0.003),
+                             X0[:, -1], U0[:, -1])
+        assert aware.amplitude == 1.0
+        np.testing.assert_allclose(aware.u, plain.u, atol=1e-9)
+        assert np.isfinite(aware.predicted_sigma2)
+    assert shrunk_without > 0

@@ -51,7 +51,8 @@ class PlanSettings:
     flying it (see :mod:`input_design_ros.validity`; the session supplies the predictor); ``off``
     plans with the identified sigma^2 alone.  validity_buildup > 0: amplitudes whose predicted
     states go further from trim than this many times the furthest seen are not tried (the
-    flight-test build-up; the quiet plan always is).
+    flight-test build-up; the quiet plan always is).  validity_significance > 0: the residual's
+    growth counts only if significant at this level (0: always, as estimated).
     """
 
     horizon_steps: int
@@ -83,6 +84,7 @@ class PlanSettings:
     validity_model: str = "off"
     validity_amplitudes: tuple[float, ...] = AMPLITUDES
     validity_buildup: float = 0.0
+    validity_significance: float = 0.0
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
