@@ -17,6 +17,7 @@ import numpy as np
 
 from .design.planner import Plan, PlanSettings
 from .identification import LeastSquaresFit, Scaling
+from .parameters import default
 from .plants.base import Plant
 from .session import IdentificationSession, SessionSettings
 
@@ -38,6 +39,9 @@ class EpochRecord:
     solve_time_s: float
     status: str
     iterations: int
+    sigma2: float = float("nan")  # re-estimated after the epoch (normalised)
+    amplitude: float = 1.0  # validity_model: the plan's mean amplitude kept (1 = as optimised)
+    predicted_sigma2: float = float("nan")  # validity_model: the sigma^2 the plan predicted
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -65,11 +69,14 @@ def truth_rmse(fit_scaled: LeastSquaresFit, scaling: Scaling, truth) -> float:
 def plant_session_settings(plant: Plant, params: Mapping[str, Any] | None = None) -> SessionSettings:
     """How the batch paths identify a simulated plant: deviations from its trim (or the
     scenario's ``scaling.offset`` where it names one), nothing kept beyond the statistics (the
-    loop keeps the flown data itself)."""
+    loop keeps the flown data itself); the quadratic residual statistics when the scenario's
+    ``validity_model`` (default: the table's) asks for them."""
     offset = (params or {}).get("scaling.offset", "auto")
+    validity = (params or {}).get("validity_model", default("validity_model"))
     return SessionSettings(tuple(plant.state_names), tuple(plant.control_names), plant.dt,
                            x_trim=np.asarray(plant.x_trim, float), u_trim=np.asarray(plant.u_trim, float),
-                           offset="trim" if offset == "auto" else offset, max_kept=0)
+                           offset="trim" if offset == "auto" else offset, max_kept=0,
+                           quadratic_stats=validity != "off")
 
 
 def fly(plant: Plant, u_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +108,8 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
     est = session.estimate()
     run.records.append(EpochRecord(0, int(est.samples), est.samples * plant.dt, float("nan"),
                                    est.trace_gamma, est.trace_cov, est.rmse,
-                                   truth_rmse(est.fit, est.scaling, truth), 0.0, "initial", 0))
+                                   truth_rmse(est.fit, est.scaling, truth), 0.0, "initial", 0,
+                                   sigma2=est.sigma2))
     warm = None
     for e in range(1, epochs + 1):
         t0 = time.perf_counter()
@@ -115,7 +123,8 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
         est = session.estimate()
         rec = EpochRecord(e, int(est.samples), est.samples * plant.dt, plan.objective,
                           est.trace_gamma, est.trace_cov, est.rmse,
-                          truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations)
+                          truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations,
+                          sigma2=est.sigma2, amplitude=plan.amplitude, predicted_sigma2=plan.predicted_sigma2)
         run.records.append(rec)
         run.plans.append(plan)
         if on_epoch is not None:

@@ -274,7 +274,8 @@ def test_plan_to_dict_holds_every_field_under_its_own_name():
     assert set(d) == {f.name for f in dataclasses.fields(plan)}
     for f in dataclasses.fields(plan):
         value = getattr(plan, f.name)
-        assert d[f.name] == (value.tolist() if isinstance(value, np.ndarray) else value)
+        # assert_equal counts NaN equal to NaN (a figure that does not apply, e.g. no sigma^2 prediction)
+        np.testing.assert_equal(d[f.name], value.tolist() if isinstance(value, np.ndarray) else value)
     json.dumps(d)
 
 
