@@ -294,6 +294,14 @@ def fit_least_squares(
     return LeastSquaresFit(theta[:, :n], theta[:, n:], sigma2, gamma, k, tuple(xn), tuple(un))
 
 
+def block_weights(forgetting: float, k: int) -> tuple[np.ndarray, float]:
+    """Weights (k,) of a block of k samples, oldest first, under exponential ``forgetting``,
+    and the factor ``forgetting**k`` by which everything before the block decays."""
+    if forgetting < 1.0:
+        return forgetting ** np.arange(k - 1, -1, -1), forgetting**k
+    return np.ones(k), 1.0
+
+
 @dataclass
 class SufficientStats:
     """Online least-squares statistics for n states and m inputs.
@@ -368,18 +376,13 @@ class SufficientStats:
         check_finite("X", np.hstack([X, Xn]), None)
         check_finite("U", U, self.control_names)
         Z = np.vstack([X, U])
-        k = Z.shape[1]
-        if self.forgetting < 1.0:
-            w = self.forgetting ** np.arange(k - 1, -1, -1)
-            decay = self.forgetting**k
+        w, decay = block_weights(self.forgetting, Z.shape[1])
+        if decay != 1.0:
             self.ZZ *= decay
             self.XnZ *= decay
             self.XnXn *= decay
             self.Zsum *= decay
-            self.count = self.count * decay + float(w.sum())
-        else:
-            w = np.ones(k)
-            self.count += k
+        self.count = self.count * decay + float(w.sum())
         self.ZZ += (Z * w) @ Z.T
         self.XnZ += (Xn * w) @ Z.T
         self.XnXn += (Xn * w) @ Xn.T

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .identification import SufficientStats
+from .identification import SufficientStats, block_weights
 
 
 def n_features(d: int) -> int:
@@ -73,16 +73,11 @@ class QuadraticStats:
         Z = np.vstack([X, U])
         F = features(Z)
         Wk = np.vstack([Xn, Z])
-        k = F.shape[1]
-        if self.forgetting < 1.0:
-            w = self.forgetting ** np.arange(k - 1, -1, -1)
-            decay = self.forgetting**k
+        w, decay = block_weights(self.forgetting, F.shape[1])
+        if decay != 1.0:
             self.T *= decay
             self.G *= decay
-            self.count = self.count * decay + float(w.sum())
-        else:
-            w = np.ones(k)
-            self.count += k
+        self.count = self.count * decay + float(w.sum())
         Fw = F * w
         self.G += Fw @ F.T
         self.T += np.einsum("jk,ak,bk->jab", Fw, Wk, Wk, optimize=True)
