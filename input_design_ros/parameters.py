@@ -120,13 +120,14 @@ PARAMETERS: tuple[Param, ...] = (
        "stay symmetric inside u_min/u_max; slew scaled with it), data units; unset = u_min/u_max only", _PLAN),
     _p("x_envelope", DOUBLE, 0.0, "> 0: state bounds also within the range of the states the model was fitted "
        "on, scaled about its centre by this factor (1 = that range); 0 = off", _PLAN, minimum=0.0),
-    _p("validity_model", STRING, "off", "quadratic: fit the one-step residual's growth with excursion "
-       "(every quadratic monomial of [x; u]) on the data so far, predict the sigma^2 the refit will have after "
-       "a plan and scale each planner's plan towards holding the last input by the validity_amplitudes "
-       "value with the smallest predicted sigma^2 tr W^-1; off: plan with the identified sigma^2",
+    _p("validity_model", STRING, "off", "quadratic: regress the squared one-step residual on z^2 and z^4 "
+       "of every scaled regressor (z the deviation of [x; u]) over the data so far, predict the sigma^2 a "
+       "plan will leave, and blend each planner's plan with the quietest feasible plan (one LP) by the "
+       "validity_amplitudes value (all inputs, then each input) with the smallest predicted sigma^2 tr W^-1; "
+       "off: plan with the identified sigma^2",
        _PLAN, choices=("off", "quadratic")),
     _p("validity_amplitudes", DOUBLES, [1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.0], "validity_model: the "
-       "amplitudes tried (1 = the plan as optimised, 0 = hold the last input; 1 is always tried)", _PLAN),
+       "amplitudes tried (1 = the plan as optimised, 0 = the quietest feasible plan; 1 is always tried)", _PLAN),
     _p("validity_buildup", DOUBLE, 0.0, "validity_model: > 0 tries only amplitudes whose predicted states stay "
        "within this many times the furthest excursion from trim seen so far (the quiet plan always); 0 = off",
        _PLAN, minimum=0.0),
