@@ -309,39 +309,30 @@ def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters,
     blocks = [np.asarray(S, float)] if consecutive else [X, Xn]
     rng = np.random.default_rng(seed)
     width = max(sketch, max(p or 0, r or 0) + oversample)
-    totals = {}
-
-    def ranks(Bt):
-        """The kept ranks and the SVDs they come from, for ``Bt = M^T Q``."""
-        Bx, Bn = (Bt[:-1].T, Bt[1:].T) if consecutive else (Bt[:k].T, Bt[k:].T)
-        _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
-        _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
-        if sz[0] <= 0 or sx[0] <= 0:
-            raise DataError("all snapshots are zero")
-        pz = _rank(sz, p, energy, totals["z"], "p", n + m)
-        rx = _rank(sx, r, energy, totals["n"], "r", n)
-        if energy is not None:
-            pz = max(pz, min(rx + m, _rank(sz, None, None, 0.0, "p", n + m)))
-        return pz, rx, (Bx, Bn, sz, Vzt, sx, Vxt)
-
-    def checked(total):
-        if not np.isfinite(total):
-            for name, block in zip(("X", "X'"), (X, Xn)):
-                check_finite(name, block)  # names the first bad entry
-            raise DataError(f"the snapshots overflow double precision (sum of squares {total})")
-        if consecutive:
-            tx, tn = total - _sumsq(blocks[0][:, -1:]), total - _sumsq(blocks[0][:, :1])
-        else:
-            tx, tn = _sumsq(X), _sumsq(Xn)
-        totals.update(z=tx + _sumsq(U), n=tn)
-
+    tz = tn = None  # ||Z||_F^2 and ||X'||_F^2: the same for every sketch
     while True:
         if 2 * width > k:
             return None  # the exact Gram path is cheaper from here
         with np.errstate(over="ignore", invalid="ignore"):  # bad values are named below
             Q, Bt, total = _sketch(blocks, width, power_iters, rng)
-        checked(total)
-        pz, rx, (Bx, Bn, sz, Vzt, sx, Vxt) = ranks(Bt)
+        if tz is None:
+            if not np.isfinite(total):
+                for name, block in zip(("X", "X'"), (X, Xn)):
+                    check_finite(name, block)  # names the first bad entry
+                raise DataError(f"the snapshots overflow double precision (sum of squares {total})")
+            # total covers S (consecutive) or X and X' (separate): what X and X' each hold follows
+            tx = total - _sumsq(blocks[0][:, -1:]) if consecutive else _sumsq(X)
+            tn = total - _sumsq(blocks[0][:, :1]) if consecutive else total - tx
+            tz = tx + _sumsq(U)
+        Bx, Bn = (Bt[:-1].T, Bt[1:].T) if consecutive else (Bt[:k].T, Bt[k:].T)
+        _, sz, Vzt = np.linalg.svd(np.vstack([Bx, U]), full_matrices=False)
+        _, sx, Vxt = np.linalg.svd(Bn, full_matrices=False)
+        if sz[0] <= 0 or sx[0] <= 0:
+            raise DataError("all snapshots are zero")
+        pz = _rank(sz, p, energy, tz, "p", n + m)
+        rx = _rank(sx, r, energy, tn, "r", n)
+        if energy is not None:
+            pz = max(pz, min(rx + m, _rank(sz, None, None, 0.0, "p", n + m)))
         # the sketch must hold the kept modes plus a margin, or the last of them are inexact
         if max(pz, rx) + oversample <= Q.shape[1]:
             break
@@ -370,5 +361,5 @@ def _dmdc_randomized(S, U, p, r, energy, Xnext, sketch, oversample, power_iters,
     except np.linalg.LinAlgError as exc:
         raise DataError(f"reduced data are rank-deficient ({exc}); excite every input") from exc
     return DMDcModel(A=A, B=B, basis=Q @ Wh, sv_z=Sz, sv_x=Sx,
-                     energy_z=float(np.sum(Sz**2) / totals["z"]), energy_x=float(np.sum(Sx**2) / totals["n"]),
+                     energy_z=float(np.sum(Sz**2) / tz), energy_x=float(np.sum(Sx**2) / tn),
                      sigma2=sigma2, gamma=gamma, samples=k)

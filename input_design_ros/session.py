@@ -318,11 +318,7 @@ class IdentificationSession:
                 self._kept.extend(zip(stamps[start:], X.T, U.T, Xn.T))
             if stamps[-1] is not None:
                 self._last_stamp = stamps[-1]
-            sc = self._scaling
-            Xs, Us, Xns = sc.x(X), sc.u(U), sc.x(Xn)
-            self._stats.add_block(Xs, Us, Xns)
-            if self._quad is not None:
-                self._quad.add_block(Xs, Us, Xns)
+            self._add_scaled_block(X, U, Xn)
             self._version += 1
 
     def _widen(self, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -336,12 +332,16 @@ class IdentificationSession:
         X, U, Xn = (np.array(a).T for a in zip(*self._buffer))
         self._scaling = self.settings.scaling(X, U, Xn)
         self._stats = self._new_stats()
+        self._add_scaled_block(X, U, Xn)
+        self._buffer = []
+
+    def _add_scaled_block(self, X: np.ndarray, U: np.ndarray, Xn: np.ndarray) -> None:
+        """A checked block, data units, into the statistics (and the quadratic ones) scaled."""
         sc = self._scaling
         Xs, Us, Xns = sc.x(X), sc.u(U), sc.x(Xn)
         self._stats.add_block(Xs, Us, Xns)
         if self._quad is not None:
             self._quad.add_block(Xs, Us, Xns)
-        self._buffer = []
 
     # -- results -----------------------------------------------------------------------------
     @property

@@ -8,15 +8,8 @@ from input_design_ros.identification import DataError, fit_least_squares
 
 
 def test_full_rank_dmdc_equals_least_squares():
-    rng = np.random.default_rng(0)
-    n, m, k = 6, 2, 200
-    A = rng.normal(size=(n, n))
-    A *= 0.9 / np.max(np.abs(np.linalg.eigvals(A)))
-    B = rng.normal(size=(n, m))
-    X = np.zeros((n, k + 1))
-    U = rng.normal(size=(m, k))
-    for t in range(k):
-        X[:, t + 1] = A @ X[:, t] + B @ U[:, t] + 0.01 * rng.normal(size=n)
+    n, m = 6, 2
+    X, U = _noisy_system(np.random.default_rng(0), n=n, m=m, k=200, sigma=0.01, radius=0.9)
     ls = fit_least_squares(X, U)
     model = dmdc(X, U)
     assert (model.p, model.r) == (n + m, n)
@@ -87,9 +80,9 @@ def _svd_reference(X, U, p, r):
     return Uh @ A @ Uh.T, Uh @ B, St, Sh
 
 
-def _noisy_system(rng, n=8, m=2, k=300, sigma=0.05):
+def _noisy_system(rng, n=8, m=2, k=300, sigma=0.05, radius=0.95):
     A = rng.normal(size=(n, n))
-    A *= 0.95 / np.max(np.abs(np.linalg.eigvals(A)))
+    A *= radius / np.max(np.abs(np.linalg.eigvals(A)))
     B = rng.normal(size=(n, m))
     X = np.zeros((n, k + 1))
     U = rng.normal(size=(m, k))
