@@ -5,6 +5,7 @@ independent computation), never against the planner's own output.
 """
 
 import dataclasses
+import inspect
 import json
 import os
 import re
@@ -21,7 +22,7 @@ from test_design_solver import design_problem, tr_inv, true_objective
 from input_design_ros.design import ccp, planner, solvers
 from input_design_ros.design.ccp import USABLE, plan_ccp, sinusoid_start
 from input_design_ros.design.planner import PlanSettings, baseline_inputs, build_problem, plan_inputs
-from input_design_ros.design.problem import DesignProblem, DesignSpec, InfeasibleDesign
+from input_design_ros.design.problem import DesignProblem, DesignSpec, InfeasibleDesign, LinearConstraints
 from input_design_ros.design.trinv import TraceInverseIPM, _band_matvec, _max_step, _pairs
 from input_design_ros.identification import Scaling, SufficientStats
 from input_design_ros.plants.linear import LinearPlant
@@ -639,3 +640,76 @@ def test_a_linear_algebra_failure_is_named_in_the_status_message():
                       np.zeros(2), np.zeros(1), spec)
     res = plan_ccp(p, "fw")
     assert res.status == ccp.SOLVER_ERROR and res.message == "LinAlgError: Singular matrix"
+
+
+def test_the_sinusoid_start_stays_in_its_band_below_nyquist():
+    # With a slew limit that never binds, each input's frequency is drawn from [0.1, 0.5]
+    # cycles a sample (0.2-1.0 of Nyquist).  A sampled sinusoid's recurrence gives cos(2 pi f)
+    # and so its frequency folded into [0, 0.5]: a draw above Nyquist would fold to near 0
+    # (f = 1 is a constant), which this band rules out.
+    m, H = 3, 200
+    spec = DesignSpec(horizon=H, u_min=-np.ones(m), u_max=np.ones(m), delta_max=50.0 * np.ones(m))
+    p = DesignProblem(0.5 * np.eye(2), np.ones((2, m)), 0.01, np.eye(2 + m), np.zeros(2), np.zeros(m), spec)
+    folded = []
+    for seed in range(40):
+        u = sinusoid_start(p, np.random.default_rng(seed)).reshape(H, m)
+        for j in range(m):
+            x = u[5:, j]
+            M = np.column_stack([x[1:-1], np.ones(x.size - 2)])
+            two_cos = np.linalg.lstsq(M, x[2:] + x[:-2], rcond=None)[0][0]
+            folded.append(np.arccos(np.clip(two_cos / 2, -1, 1)) / (2 * np.pi))
+    folded = np.array(folded)
+    assert folded.min() >= 0.1 - 1e-6 and folded.max() <= 0.5 + 1e-6
+    assert np.ptp(folded) > 0.2  # the draws spread over the band
+
+
+def test_the_settings_seed_reaches_every_solver_call(monkeypatch):
+    # The seed makes a plan reproducible and lets a user ask for another random start; every
+    # plan_ccp call of a planner (Frank-Wolfe, then the SDP from it; the LP) gets it.
+    seen = []
+    real = planner.plan_ccp
+
+    def recording(problem, method, *args, **kw):
+        bound = inspect.signature(real).bind(problem, method, *args, **kw)
+        bound.apply_defaults()
+        seen.append((method, bound.arguments["seed"]))
+        return real(problem, method, *args, **kw)
+
+    monkeypatch.setattr(planner, "plan_ccp", recording)
+    fit, stats, X, U = two_state_fit()
+    for method in ("sdp", "lp"):
+        settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1),
+                                delta_max=np.ones(1), dt=0.1, seed=17)
+        plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    assert {m for m, _ in seen} >= {"fw", "sdp", "lp"}
+    assert all(seed == 17 for _, seed in seen), seen
+
+
+def test_every_input_pinned_with_an_empty_row_returns_the_pinned_plan():
+    # An inequality row with no entries (a trim return on a state no input moves) and every
+    # input pinned: the IPM still has one slack to drive and must return the pinned values.
+    nv = 3
+    pin = np.array([0.2, -0.1, 0.5])
+    cons = LinearConstraints(A_ub=np.zeros((1, nv)), b_ub=np.array([1.0]), A_eq=np.zeros((0, nv)),
+                             b_eq=np.zeros(0), lb=pin.copy(), ub=pin.copy())
+    L = np.zeros((2, 2, nv))
+    L[0, 0, 0] = L[1, 1, 1] = 1.0
+    status, v = TraceInverseIPM(cons).solve(np.eye(2), L, np.zeros(nv))
+    assert status == "optimal"
+    np.testing.assert_allclose(v, pin, atol=1e-12)
+
+
+def test_a_box_narrower_than_pair_width_relative_to_its_bounds_is_pinned():
+    # Width 1e-9 at bounds near 10: below PAIR_WIDTH (1e-10) times 1 + |lb| + |ub| = 21, so the
+    # input is an equality at the box's centre.  As an inequality pair 1e-9 wide the IPM has
+    # no interior to work in and does not converge (measured: max_iters).
+    lb, ub = np.array([10.0, -1.0, -1.0]), np.array([10.0 + 1e-9, 1.0, 1.0])
+    cons = LinearConstraints(A_ub=np.zeros((0, 3)), b_ub=np.zeros(0), A_eq=np.zeros((0, 3)),
+                             b_eq=np.zeros(0), lb=lb, ub=ub)
+    L = np.zeros((2, 2, 3))
+    L[0, 0, 0], L[1, 1, 1], L[0, 0, 2] = 0.01, 1.0, 0.5
+    L[0, 1, 2] = L[1, 0, 2] = 0.3
+    status, v = TraceInverseIPM(cons).solve(0.1 * np.eye(2), L, np.array([10.0, 0.0, 0.0]))
+    assert status == "optimal"
+    assert v[0] == pytest.approx(0.5 * (lb[0] + ub[0]), abs=1e-12)
+    assert np.all(v[1:] >= lb[1:] - 1e-9) and np.all(v[1:] <= ub[1:] + 1e-9)

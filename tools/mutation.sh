@@ -43,7 +43,7 @@ CORE=(identification.py dmdc.py design/baselines.py)
 # The rest of design/: joins with --with-design (or name the files); ~4,200 mutants, so see --sample.
 DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py design/trinv.py)
 # The fast tests that guard the core: no ROS graph, no JSBSim, no CLI subprocesses.
-TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
+TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_dmdc_randomized.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
        test/test_properties.py)
 # test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
 DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py)
