@@ -133,3 +133,19 @@ def test_a_linear_plant_is_not_shrunk_with_the_significance_test():
         np.testing.assert_allclose(aware.u, plain.u, atol=1e-9)
         assert np.isfinite(aware.predicted_sigma2)
     assert shrunk_without > 0
+
+
+def test_a_scaled_plan_reports_tr_gamma_with_the_sigma2_it_was_chosen_by():
+    # Independent of the planner: the statistics of initial + predicted flight (a session fed
+    # the plan's own predicted states, in the initial scaling) give W after the plan; the plan's
+    # objective is its predicted sigma^2 times tr W^-1, not the plain sigma^2's.
+    X0, U0, rng = initial_data(0)
+    session = IdentificationSession.from_data(X0, U0, SESSION)
+    plan = session.plan("sdp", dataclasses.replace(SETTINGS, validity_model="quadratic"), X0[:, -1], U0[:, -1])
+    assert plan.amplitude < 1.0 and np.isfinite(plan.predicted_sigma2)
+    np.testing.assert_allclose(plan.x[0], X0[:, -1])
+    after = IdentificationSession.from_data(np.hstack([X0, plan.x[1:].T]), np.hstack([U0, plan.u.T]), SESSION,
+                                            scaling=session.scaling)
+    W = after.snapshot().stats.ZZ
+    assert plan.objective == pytest.approx(plan.predicted_sigma2 * np.trace(np.linalg.inv(W)), rel=1e-6)
+    assert plan.predicted_sigma2 != pytest.approx(session.estimate().sigma2, rel=1e-3)

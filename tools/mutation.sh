@@ -46,7 +46,8 @@ DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py desi
 TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_dmdc_randomized.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
        test/test_properties.py)
 # test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
-DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py)
+DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py
+              test/test_validity.py)
 
 files=()
 only=()
