@@ -12,10 +12,12 @@ import pytest
 
 from input_design_ros.design.baselines import (
     delta_max_from_frequency,
+    max_step,
     orthogonal_multisine,
     prbs,
     ramp_feasible,
     random_markov,
+    relative_peak_factor,
 )
 
 OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.5, 0.5])
@@ -32,6 +34,12 @@ OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.
     (np.zeros((2, 2)), {"u_prev": [0.0]}, "u_prev must have shape (2,), got shape (1,)"),
     (np.zeros((2, 2)), {"u_min": [0.5, -1.0], "u_max": [0.0, 1.0]},
      "u_min must be <= u_max elementwise; violated at inputs [0] (u_min=[0.5], u_max=[0.0])"),
+    (np.zeros((2, 2)), {"u_prev": [0.0, np.nan]}, "u_prev contains NaN at inputs [1]"),
+    (np.zeros((2, 2)), {"u_prev": "x"}, "u_prev must be a real array of shape (2,), got 'x'"),
+    (np.zeros((2, 2)), {"u_min": [np.inf, -1.0], "u_max": [np.inf, 1.0]}, "u_min must not be +inf"),
+    (np.zeros((2, 2)), {"u_min": [-np.inf, -1.0], "u_max": [-np.inf, 1.0]}, "u_max must not be -inf"),
+    (np.zeros((2, 2)), {"u_min": [-1.0, -1.0, -1.0]}, "u_min must have shape (2,), got shape (3,)"),
+    (np.zeros((2, 2)), {"u_max": [1.0, np.nan]}, "u_max contains NaN at inputs [1]"),
 ])
 def test_ramp_feasible_rejects_each_bad_argument_by_name(u_raw, kw, message):
     with pytest.raises(ValueError) as err:
@@ -61,6 +69,9 @@ def test_ramp_feasible_far_outside_warning_names_itself():
     ((1.0, -1.0, 0.1), "f_max must be >= 0"),
     ((1.0, np.inf, 0.1), "f_max must be finite"),
     ((np.ones(2), np.ones(3), 0.1), "amplitude shape (2,) and f_max shape (3,) do not broadcast"),
+    ((1.0, 1.0, np.inf), "dt must be finite, got inf"),
+    ((1.0, 1.0, np.nan), "dt is NaN"),
+    ((1.0, 1.0, "slow"), "dt must be a real number, got 'slow'"),
 ])
 def test_delta_max_rejects_each_bad_argument_by_name(args, message):
     with pytest.raises(ValueError) as err:
@@ -99,7 +110,8 @@ def test_delta_max_periodic_case_is_the_exact_average_over_one_period():
     out = delta_max_from_frequency(np.array([[1.0], [2.0]]), np.array([2.5, 0.0]), 0.1)
     assert out.shape == (2, 2)
     np.testing.assert_allclose(out, [[1.0, 0.0], [2.0, 0.0]], atol=1e-12)
-    assert isinstance(delta_max_from_frequency(1.0, 2.5, 0.1), float)
+    # Scalars in, a Python float out (as documented), not a numpy scalar or 0-d array.
+    assert type(delta_max_from_frequency(1.0, 2.5, 0.1)) is float
 
 
 # -- random Markov --------------------------------------------------------------------------
@@ -271,3 +283,101 @@ def test_multisine_reports_rpf_and_max_step_of_what_it_commands():
     steps = np.abs(np.diff(np.vstack([[1.0, 3.0], r.u]), axis=0)).max(axis=0)
     np.testing.assert_allclose(r.max_step, steps, rtol=1e-12)
     assert np.all(np.abs(r.u[0] - [1.0, 3.0]) > np.abs(np.diff(r.u, axis=0)).max(axis=0) + 0.1)
+
+
+# -- shared argument checks of the three designs (second mutation run, docs/mutation.md) ---------
+def _call_random_markov(**kw):
+    return random_markov(**kw)
+
+
+def _call_prbs(**kw):
+    return prbs(dt=0.1, **kw)
+
+
+def _call_multisine(**kw):
+    return orthogonal_multisine(dt=0.1, amplitude=np.ones(2), f_min=0.1, f_max=2.0, **kw)
+
+
+DESIGNS = [_call_random_markov, _call_prbs, _call_multisine]
+GOOD = dict(H=10, m=2, delta_max=[0.5, 0.5], u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], seed=0)
+
+
+@pytest.mark.parametrize("design", DESIGNS, ids=["random_markov", "prbs", "orthogonal_multisine"])
+@pytest.mark.parametrize("bad, message", [
+    (dict(H=0), "H must be >= 1, got 0"),
+    (dict(H="10"), "H must be an integer, got '10'"),
+    (dict(m=0), "m must be >= 1, got 0"),
+    (dict(m=2.0), "m must be an integer, got 2.0"),
+    (dict(delta_max=[-0.1, 1.0]), "delta_max must be >= 0, got [-0.1, 1.0]"),
+    (dict(delta_max=[0.5, np.nan]), "delta_max contains NaN at inputs [1]"),
+    (dict(u_prev=[np.inf, 0.0]), "u_prev must be finite, got [inf, 0.0]"),
+    (dict(u_prev=[0.0, np.nan]), "u_prev contains NaN at inputs [1]"),
+    (dict(u_prev="x"), "u_prev must be a real array of shape (2,), got 'x'"),
+    (dict(u_min=[np.inf, -1.0], u_max=[np.inf, 1.0]), "u_min must not be +inf"),
+    (dict(u_min=[-np.inf, -1.0], u_max=[-np.inf, 1.0]), "u_max must not be -inf"),
+    (dict(u_min=[-1.0, -1.0, -1.0]), "u_min must have shape (2,), got shape (3,)"),
+    (dict(u_max=[1.0, np.nan]), "u_max contains NaN at inputs [1]"),
+])
+def test_designs_reject_each_bad_common_argument_by_name(design, bad, message):
+    with pytest.raises(ValueError) as err:
+        design(**{**GOOD, **bad})
+    assert str(err.value) == message
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: random_markov(p_hold=-0.5, **GOOD), "p_hold must be in [0, 1], got -0.5"),
+    (lambda: random_markov(p_hold=np.inf, **GOOD), "p_hold must be finite, got inf"),
+    (lambda: random_markov(p_hold=np.nan, **GOOD), "p_hold is NaN"),
+    (lambda: prbs(dt=np.inf, **GOOD), "dt must be finite, got inf"),
+    (lambda: prbs(dt=0.1, bit_period=np.inf, **GOOD), "bit_period must be finite, got inf"),
+    (lambda: prbs(dt=0.1, nbits=1, **GOOD), "nbits must be >= 2, got 1"),
+    (lambda: prbs(dt=0.1, nbits="4", **GOOD), "nbits must be an integer, got '4'"),
+    (lambda: orthogonal_multisine(dt=np.inf, amplitude=1.0, f_min=0.1, f_max=2.0, **GOOD),
+     "dt must be finite, got inf"),
+    (lambda: orthogonal_multisine(dt=0.1, amplitude=1.0, f_min=-0.1, f_max=2.0, **GOOD),
+     "f_min must be >= 0, got -0.1"),
+    (lambda: orthogonal_multisine(dt=0.1, amplitude=1.0, f_min=0.1, f_max=np.nan, **GOOD), "f_max is NaN"),
+])
+def test_scalar_arguments_rejected_by_name(call, message):
+    with pytest.raises(ValueError) as err:
+        call()
+    assert str(err.value) == message
+
+
+# -- figures of merit ---------------------------------------------------------------------------
+@pytest.mark.parametrize("figure", [relative_peak_factor, max_step], ids=["relative_peak_factor", "max_step"])
+@pytest.mark.parametrize("u, message", [
+    ([["a", "b"]], "u must be a real array"),
+    (np.zeros(0), "u must have shape (H,) or (H, m) with H, m >= 1, got (0,)"),
+    (np.zeros((0, 2)), "u must have shape (H,) or (H, m) with H, m >= 1, got (0, 2)"),
+    (np.zeros((2, 0)), "u must have shape (H,) or (H, m) with H, m >= 1, got (2, 0)"),
+    (np.zeros((2, 2, 2)), "u must have shape (H,) or (H, m) with H, m >= 1, got (2, 2, 2)"),
+    ([[0.0, np.nan]], "u contains NaN"),
+])
+def test_figures_of_merit_reject_a_bad_u_by_name(figure, u, message):
+    with pytest.raises(ValueError) as err:
+        figure(u)
+    assert str(err.value) == message
+
+
+@pytest.mark.parametrize("u_prev, message", [
+    ([np.inf, 0.0], "u_prev must be finite, got [inf, 0.0]"),
+    ([0.0, np.nan], "u_prev contains NaN at inputs [1]"),
+    ([0.0], "u_prev must have shape (2,), got shape (1,)"),
+    ("x", "u_prev must be a real array of shape (2,), got 'x'"),
+])
+def test_max_step_rejects_a_bad_u_prev_by_name(u_prev, message):
+    with pytest.raises(ValueError) as err:
+        max_step(np.zeros((3, 2)), u_prev=u_prev)
+    assert str(err.value) == message
+
+
+def test_figures_of_merit_of_one_dimensional_input_are_floats():
+    # Two samples: one step of 0.5.  One sample and a u_prev: the step from u_prev, 1 - 0.25.
+    assert max_step([0.0, 0.5]) == 0.5 and type(max_step([0.0, 0.5])) is float
+    assert max_step([0.25], u_prev=[1.0]) == 0.75 and type(max_step([0.25], u_prev=[1.0])) is float
+    assert max_step([0.25]) == 0.0
+    # A two-sample square wave +-1: range 2, rms 1, so RPF = 2 / (2 sqrt 2) = 1 / sqrt 2.
+    r = relative_peak_factor([1.0, -1.0])
+    assert type(r) is float and r == pytest.approx(1.0 / math.sqrt(2.0), rel=1e-15)
+
