@@ -381,3 +381,56 @@ def test_figures_of_merit_of_one_dimensional_input_are_floats():
     r = relative_peak_factor([1.0, -1.0])
     assert type(r) is float and r == pytest.approx(1.0 / math.sqrt(2.0), rel=1e-15)
 
+
+# -- boundaries the docstrings place ------------------------------------------------------------
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
+def test_a_pinned_box_is_valid_and_holds_its_value():
+    """u_min == u_max is a valid box (only u_min > u_max is rejected): every design holds that
+    input at the pinned value, the other input is unaffected."""
+    box = dict(u_min=[0.3, -1.0], u_max=[0.3, 1.0])
+    u = ramp_feasible([[5.0, 5.0], [-5.0, -5.0]], [0.3, 0.0], delta_max=[0.5, 0.5], **box)
+    np.testing.assert_array_equal(u, [[0.3, 0.5], [0.3, 0.0]])  # input 1: towards 1, then towards -1
+    for u in (random_markov(30, 2, [0.5, 0.5], [0.3, 0.0], seed=1, **box),
+              prbs(30, 2, 0.1, [0.5, 0.5], [0.3, 0.0], seed=1, **box)):
+        np.testing.assert_array_equal(u[:, 0], 0.3)
+        assert np.ptp(u[:, 1]) > 0
+
+
+def test_a_box_with_zero_on_its_edge_or_inside_oscillates_about_zero():
+    """The centre is 0 whenever the box contains 0, including 0 on its edge: then the largest
+    symmetric amplitude is the distance to the nearer bound (0.5 for [-1, 0.5], 0 for [-1, 0]),
+    not half the box about its midpoint."""
+    kw = dict(delta_max=[10.0], u_prev=[0.0], seed=0, clock_steps=2)
+    inside = prbs(60, 1, 0.1, u_min=[-1.0], u_max=[0.5], **kw)
+    assert sorted(set(inside[:, 0])) == [-0.5, 0.5]
+    np.testing.assert_array_equal(prbs(60, 1, 0.1, u_min=[-1.0], u_max=[0.0], **kw), 0.0)
+    ms = dict(H=40, dt=0.1, m=1, amplitude=[1.0], f_min=0.25, f_max=2.0, delta_max=[10.0], u_prev=[0.0],
+              seed=0, phase_iters=0)
+    r = orthogonal_multisine(u_min=[-1.0], u_max=[0.5], **ms)
+    np.testing.assert_array_equal(r.center, [0.0])
+    assert np.abs(r.u).max() == pytest.approx(0.5, rel=1e-12)
+    edge = orthogonal_multisine(u_min=[-1.0], u_max=[0.0], **ms)
+    np.testing.assert_array_equal(edge.center, [0.0])
+    np.testing.assert_array_equal(edge.u, 0.0)
+
+
+@pytest.mark.parametrize("u_prev, want", [(1.5, [1.0, 0.5, 0.0]), (-1.5, [-1.0, -0.5, 0.0])])
+def test_a_start_exactly_delta_max_outside_enters_in_one_step_without_warning(u_prev, want):
+    # "within delta_max of the box" includes exactly delta_max: the first step lands on the bound.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = ramp_feasible(np.zeros((3, 1)), [u_prev], [-1.0], [1.0], [0.5])
+        np.testing.assert_array_equal(out[:, 0], want)
+        u = random_markov(20, 1, [0.5], [u_prev], [-1.0], [1.0], seed=0)
+    assert abs(u[0, 0]) <= 1.0
+
+
+def test_a_start_outside_with_zero_slew_limit_never_enters_and_says_so():
+    with pytest.warns(RuntimeWarning) as rec:
+        out = ramp_feasible(np.zeros((2, 2)), [2.0, 0.0], [-1.0, -1.0], [1.0, 1.0], [0.0, 0.5])
+    np.testing.assert_array_equal(out, [[2.0, 0.0], [2.0, 0.0]])
+    assert str(rec[0].message) == (
+        "ramp_feasible: u_prev is farther than delta_max outside [u_min, u_max] for inputs [0] (gap [1.0]); "
+        "the slew limit takes precedence and the sequence ramps into the box at delta_max per step, "
+        "entering it after [inf] steps")
+
