@@ -434,3 +434,76 @@ def test_a_start_outside_with_zero_slew_limit_never_enters_and_says_so():
         "the slew limit takes precedence and the sequence ramps into the box at delta_max per step, "
         "entering it after [inf] steps")
 
+
+# -- PRBS: its warning, the default clock at its boundaries, offset centres, the sequence layout ----
+def test_prbs_warning_names_prbs():
+    with pytest.warns(RuntimeWarning, match=r"^prbs: u_prev is farther than delta_max outside .* inputs \[0\] "
+                                            r"\(gap \[2\.0\]\).* after \[4\.0\] steps"):
+        u = prbs(10, 1, 0.1, [0.5], [3.0], [-1.0], [1.0], seed=0)
+    np.testing.assert_allclose(u[:4, 0], [2.5, 2.0, 1.5, 1.0])
+
+
+def test_prbs_default_clock_and_register_at_their_boundaries():
+    """Default clock ceil(2 a / delta) + 1, counting only inputs that can move; default register
+    the longest with N * clock <= H.  Each case worked by hand."""
+    def same(H, m, d, box, **explicit):
+        np.testing.assert_array_equal(prbs(H, m, 0.1, d, np.zeros(m), seed=2, **box),
+                                      prbs(H, m, 0.1, d, np.zeros(m), seed=2, **explicit, **box))
+
+    half = dict(u_min=[-0.5], u_max=[0.5])
+    same(100, 1, [0.3], half, clock_steps=5, nbits=4)      # a = 0.5: ceil(1 / 0.3) + 1 = 5; 15 * 5 <= 100 < 31 * 5
+    one = dict(u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+    same(60, 2, [10.0, 10.0], one, clock_steps=2, nbits=4)  # 31 * 2 = 62 > 60: 4 bits
+    same(62, 2, [10.0, 10.0], one, clock_steps=2, nbits=5)  # 31 * 2 = 62 fits exactly: 5 bits
+    # An input with delta_max = 0 (a = 1) cannot move, so it does not lengthen the clock:
+    # ceil(2 / 10) + 1 = 2 from the other input (not ceil(2 / 1) + 1 = 3).
+    same(100, 2, [0.0, 10.0], one, clock_steps=2, nbits=5)
+    # No input can move: nothing to clock; every input holds u_prev.
+    held = prbs(10, 2, 0.1, [0.0, 0.0], [0.2, -0.3], seed=0, **one)
+    np.testing.assert_array_equal(held, np.tile([0.2, -0.3], (10, 1)))
+
+
+@pytest.mark.parametrize("amplitude", [None, [0.5]])
+@pytest.mark.parametrize("c", [-2.0, 2.0])
+def test_prbs_about_an_offset_centre_is_the_zero_centred_sequence_moved(c, amplitude):
+    """Levels are centre +- amplitude: a box [c - 1, c + 1] that excludes 0 (centre c) gives the
+    sequence of the box [-1, 1] moved by c, with the same default amplitude (1) and clock, for a
+    box below zero as for one above it."""
+    kw = dict(delta_max=[0.5], seed=4, amplitude=amplitude)
+    zero = prbs(80, 1, 0.1, u_prev=[0.0], u_min=[-1.0], u_max=[1.0], **kw)
+    moved = prbs(80, 1, 0.1, u_prev=[c], u_min=[c - 1.0], u_max=[c + 1.0], **kw)
+    np.testing.assert_allclose(moved, zero + c, atol=1e-12)
+    a = 1.0 if amplitude is None else 0.5
+    assert moved.min() == pytest.approx(c - a) and moved.max() == pytest.approx(c + a)  # both levels reached
+
+
+def _m_sequence_15():
+    """The 15-bit m-sequence scipy.signal.max_len_seq(4) documents (taps [3], state all ones):
+    b[n + 4] = b[n] xor b[n + 3] from 1, 1, 1, 1."""
+    b = [1, 1, 1, 1]
+    while len(b) < 15:
+        b.append(b[-4] ^ b[-1])
+    return np.array(b)
+
+
+def test_prbs_inputs_are_the_documented_m_sequence_and_its_reversal_shifted_n_over_m_apart():
+    """prbs docstring: even inputs get the m-sequence itself, odd inputs its time reversal (the
+    reciprocal polynomial's m-sequence), input j circularly shifted by r + j * N // m bits with
+    r seeded: the inputs' starts are spread evenly round the period, and inputs 0 and 1 are
+    different m-sequences (not shifts of each other), so no input is a delayed copy of its
+    neighbour.  N = 15, m = 4: shifts r, r + 3, r + 7, r + 11 (input 2 is input 0 seven bits on,
+    input 3 is input 1 eight bits on)."""
+    N, m = 15, 4
+    base = _m_sequence_15()
+    rev = base[::-1]
+    assert not any(np.array_equal(rev, np.roll(base, s)) for s in range(N))  # really different
+    for seed in (0, 5):
+        u = prbs(N, m, 0.1, np.full(m, 10.0), np.zeros(m), -np.ones(m), np.ones(m), seed=seed,
+                 clock_steps=1, nbits=4)
+        bits = (u > 0).astype(int)
+        r = [s for s in range(N) if np.array_equal(bits[:, 0], np.roll(base, -s))]
+        assert len(r) == 1, "input 0 is not a circular shift of the m-sequence"
+        for j in range(m):
+            want = np.roll(base if j % 2 == 0 else rev, -((r[0] + j * N // m) % N))
+            np.testing.assert_array_equal(bits[:, j], want, err_msg=f"input {j}, seed {seed}")
+
