@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
+import input_design_ros.design.baselines as baselines
 from input_design_ros.design.baselines import (
     delta_max_from_frequency,
     max_step,
@@ -506,4 +507,59 @@ def test_prbs_inputs_are_the_documented_m_sequence_and_its_reversal_shifted_n_ov
         for j in range(m):
             want = np.roll(base if j % 2 == 0 else rev, -((r[0] + j * N // m) % N))
             np.testing.assert_array_equal(bits[:, j], want, err_msg=f"input {j}, seed {seed}")
+
+
+# -- multisine: the deadline inside a stage, the random starts -----------------------------------
+class _StepClock:
+    """A stand-in for the time module whose perf_counter reads 0 once and 2 from then on: a
+    deadline of 1 passes right after the first reading, whatever the machine's speed."""
+
+    def __init__(self):
+        self.readings = 0
+
+    def perf_counter(self):
+        self.readings += 1
+        return 0.0 if self.readings == 1 else 2.0
+
+
+def test_multisine_deadline_passing_inside_a_stage_stops_that_stage(monkeypatch):
+    """deadline: "stop there with the best phases so far".  The clock passes the deadline just
+    after the first stage of input 0 has started, so that stage stops after the iteration it is
+    in: the phases are those of a stage limited to one iteration (phase_iters=1, where the
+    same clock stops the run before the second stage), not of a stage run to its 100
+    iterations; input 1, started after the deadline, keeps Schroeder's phases."""
+    def run(**kw):
+        monkeypatch.setattr(baselines, "time", _StepClock())
+        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
+
+    stopped = run(phase_iters=100)
+    one_iteration = run(phase_iters=1)
+    monkeypatch.undo()
+    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    np.testing.assert_array_equal(stopped.phases[0], one_iteration.phases[0])
+    np.testing.assert_array_equal(stopped.u, one_iteration.u)
+    assert np.max(np.abs(np.angle(np.exp(1j * (stopped.phases[0] - schroeder.phases[0]))))) > 1e-3
+    np.testing.assert_array_equal(stopped.phases[1], schroeder.phases[1])
+
+
+def test_multisine_random_starts_are_uniform_phases(monkeypatch):
+    """The n_starts - 1 random starts are seeded uniform phases on [0, 2 pi) (like
+    phases="random"), whatever the number of harmonics M per input (here M = 2, so a range tied
+    to M would show).  200 draws per input: the mean is pi within 5 standard errors
+    (2 pi / sqrt(12 * 200) = 0.128 each) and both halves of the circle get about half."""
+    seen = []
+    real = baselines._optimise_phases
+
+    def spy(theta, starts, *a, **k):
+        seen.append(np.array(starts[1:]))
+        return real(theta, starts, *a, **k)
+
+    monkeypatch.setattr(baselines, "_optimise_phases", spy)
+    r = orthogonal_multisine(**_multisine_kw(f_max=1.0, n_starts=101, phase_iters=0))
+    assert [h.size for h in r.harmonics] == [2, 2]
+    for draws in seen:
+        x = draws.ravel()
+        assert x.size == 200 and x.min() >= 0.0 and x.max() < 2 * np.pi
+        assert abs(x.mean() - np.pi) < 5 * 2 * np.pi / np.sqrt(12 * x.size)
+        assert abs(np.mean(x > np.pi) - 0.5) < 5 * np.sqrt(0.25 / x.size)
 
