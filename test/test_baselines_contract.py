@@ -563,3 +563,16 @@ def test_multisine_random_starts_are_uniform_phases(monkeypatch):
         assert abs(x.mean() - np.pi) < 5 * 2 * np.pi / np.sqrt(12 * x.size)
         assert abs(np.mean(x > np.pi) - 0.5) < 5 * np.sqrt(0.25 / x.size)
 
+
+# -- random Markov: the documented step distribution at a non-default p_hold ----------------------
+def test_random_markov_holds_with_p_hold_and_steps_up_or_down_with_equal_odds():
+    """p_hold = 0.3: each step holds with probability 0.3, else moves by exactly +delta or
+    -delta with probability 0.35 each; binomial tolerances of 4 standard errors over the
+    H * m = 6000 draws (a wide box, so no step is cut at a bound)."""
+    H, m, p = 3000, 2, 0.3
+    u = random_markov(H, m, np.full(m, 0.01), np.zeros(m), np.full(m, -100.0), np.full(m, 100.0), seed=11, p_hold=p)
+    steps = np.round(np.diff(np.vstack([np.zeros(m), u]), axis=0) / 0.01, 9)
+    assert np.isin(steps, [-1.0, 0.0, 1.0]).all()
+    n = steps.size
+    for value, prob in ((0.0, p), (1.0, (1 - p) / 2), (-1.0, (1 - p) / 2)):
+        assert abs(np.mean(steps == value) - prob) < 4 * np.sqrt(prob * (1 - prob) / n), value
