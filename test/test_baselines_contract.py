@@ -464,6 +464,18 @@ def test_prbs_default_clock_and_register_at_their_boundaries():
     np.testing.assert_array_equal(held, np.tile([0.2, -0.3], (10, 1)))
 
 
+# _slew_step's sign(0) * inf (see above): harmless nan that numpy warns about.
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
+def test_prbs_default_clock_is_one_sample_when_no_input_needs_a_ramp():
+    """An infinite slew limit jumps between the levels (ceil(2 a / inf) = 0 ramp steps) and a
+    zero amplitude (box [0, 1] about 0) has nothing to ramp: the default clock is 0 + 1 = 1
+    sample per bit, and the register the longest with N <= 100 (63, 6 bits)."""
+    args = (100, 2, 0.1, [np.inf, 0.5], [0.0, 0.0], [-1.0, 0.0], [1.0, 1.0])
+    u = prbs(*args, seed=2)
+    np.testing.assert_array_equal(u, prbs(*args, seed=2, clock_steps=1, nbits=6))
+    assert set(u[:, 0]) == {-1.0, 1.0} and (u[:, 1] == 0.0).all()
+
+
 @pytest.mark.parametrize("amplitude", [None, [0.5]])
 @pytest.mark.parametrize("c", [-2.0, 2.0])
 def test_prbs_about_an_offset_centre_is_the_zero_centred_sequence_moved(c, amplitude):
