@@ -384,15 +384,15 @@ def test_figures_of_merit_of_one_dimensional_input_are_floats():
 
 
 # -- boundaries the docstrings place ------------------------------------------------------------
-@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
 def test_a_pinned_box_is_valid_and_holds_its_value():
     """u_min == u_max is a valid box (only u_min > u_max is rejected): every design holds that
-    input at the pinned value, the other input is unaffected."""
+    input at the pinned value while the other one moves."""
     box = dict(u_min=[0.3, -1.0], u_max=[0.3, 1.0])
     u = ramp_feasible([[5.0, 5.0], [-5.0, -5.0]], [0.3, 0.0], delta_max=[0.5, 0.5], **box)
     np.testing.assert_array_equal(u, [[0.3, 0.5], [0.3, 0.0]])  # input 1: towards 1, then towards -1
+    multisine = orthogonal_multisine(40, 0.1, 2, 1.0, 0.25, 2.0, [0.5, 0.5], [0.3, 0.0], seed=1, phase_iters=0, **box)
     for u in (random_markov(30, 2, [0.5, 0.5], [0.3, 0.0], seed=1, **box),
-              prbs(30, 2, 0.1, [0.5, 0.5], [0.3, 0.0], seed=1, **box)):
+              prbs(30, 2, 0.1, [0.5, 0.5], [0.3, 0.0], seed=1, **box), multisine.u):
         np.testing.assert_array_equal(u[:, 0], 0.3)
         assert np.ptp(u[:, 1]) > 0
 
@@ -423,7 +423,7 @@ def test_a_start_exactly_delta_max_outside_enters_in_one_step_without_warning(u_
         out = ramp_feasible(np.zeros((3, 1)), [u_prev], [-1.0], [1.0], [0.5])
         np.testing.assert_array_equal(out[:, 0], want)
         u = random_markov(20, 1, [0.5], [u_prev], [-1.0], [1.0], seed=0)
-    assert abs(u[0, 0]) <= 1.0
+    assert u[0, 0] == want[0] and (np.abs(u) <= 1.0).all()  # a hold or either step lands on the bound
 
 
 def test_a_start_outside_with_zero_slew_limit_never_enters_and_says_so():
