@@ -10,12 +10,15 @@ import warnings
 import numpy as np
 import pytest
 
+import input_design_ros.design.baselines as baselines
 from input_design_ros.design.baselines import (
     delta_max_from_frequency,
+    max_step,
     orthogonal_multisine,
     prbs,
     ramp_feasible,
     random_markov,
+    relative_peak_factor,
 )
 
 OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.5, 0.5])
@@ -32,6 +35,12 @@ OK = dict(u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], delta_max=[0.
     (np.zeros((2, 2)), {"u_prev": [0.0]}, "u_prev must have shape (2,), got shape (1,)"),
     (np.zeros((2, 2)), {"u_min": [0.5, -1.0], "u_max": [0.0, 1.0]},
      "u_min must be <= u_max elementwise; violated at inputs [0] (u_min=[0.5], u_max=[0.0])"),
+    (np.zeros((2, 2)), {"u_prev": [0.0, np.nan]}, "u_prev contains NaN at inputs [1]"),
+    (np.zeros((2, 2)), {"u_prev": "x"}, "u_prev must be a real array of shape (2,), got 'x'"),
+    (np.zeros((2, 2)), {"u_min": [np.inf, -1.0], "u_max": [np.inf, 1.0]}, "u_min must not be +inf"),
+    (np.zeros((2, 2)), {"u_min": [-np.inf, -1.0], "u_max": [-np.inf, 1.0]}, "u_max must not be -inf"),
+    (np.zeros((2, 2)), {"u_min": [-1.0, -1.0, -1.0]}, "u_min must have shape (2,), got shape (3,)"),
+    (np.zeros((2, 2)), {"u_max": [1.0, np.nan]}, "u_max contains NaN at inputs [1]"),
 ])
 def test_ramp_feasible_rejects_each_bad_argument_by_name(u_raw, kw, message):
     with pytest.raises(ValueError) as err:
@@ -61,6 +70,9 @@ def test_ramp_feasible_far_outside_warning_names_itself():
     ((1.0, -1.0, 0.1), "f_max must be >= 0"),
     ((1.0, np.inf, 0.1), "f_max must be finite"),
     ((np.ones(2), np.ones(3), 0.1), "amplitude shape (2,) and f_max shape (3,) do not broadcast"),
+    ((1.0, 1.0, np.inf), "dt must be finite, got inf"),
+    ((1.0, 1.0, np.nan), "dt is NaN"),
+    ((1.0, 1.0, "slow"), "dt must be a real number, got 'slow'"),
 ])
 def test_delta_max_rejects_each_bad_argument_by_name(args, message):
     with pytest.raises(ValueError) as err:
@@ -99,7 +111,8 @@ def test_delta_max_periodic_case_is_the_exact_average_over_one_period():
     out = delta_max_from_frequency(np.array([[1.0], [2.0]]), np.array([2.5, 0.0]), 0.1)
     assert out.shape == (2, 2)
     np.testing.assert_allclose(out, [[1.0, 0.0], [2.0, 0.0]], atol=1e-12)
-    assert isinstance(delta_max_from_frequency(1.0, 2.5, 0.1), float)
+    # Scalars in, a Python float out (as documented), not a numpy scalar or 0-d array.
+    assert type(delta_max_from_frequency(1.0, 2.5, 0.1)) is float
 
 
 # -- random Markov --------------------------------------------------------------------------
@@ -271,3 +284,307 @@ def test_multisine_reports_rpf_and_max_step_of_what_it_commands():
     steps = np.abs(np.diff(np.vstack([[1.0, 3.0], r.u]), axis=0)).max(axis=0)
     np.testing.assert_allclose(r.max_step, steps, rtol=1e-12)
     assert np.all(np.abs(r.u[0] - [1.0, 3.0]) > np.abs(np.diff(r.u, axis=0)).max(axis=0) + 0.1)
+
+
+# -- shared argument checks of the three designs (second mutation run, docs/mutation.md) ---------
+def _call_random_markov(**kw):
+    return random_markov(**kw)
+
+
+def _call_prbs(**kw):
+    return prbs(dt=0.1, **kw)
+
+
+def _call_multisine(**kw):
+    return orthogonal_multisine(dt=0.1, amplitude=np.ones(2), f_min=0.1, f_max=2.0, **kw)
+
+
+DESIGNS = [_call_random_markov, _call_prbs, _call_multisine]
+GOOD = dict(H=10, m=2, delta_max=[0.5, 0.5], u_prev=[0.0, 0.0], u_min=[-1.0, -1.0], u_max=[1.0, 1.0], seed=0)
+
+
+@pytest.mark.parametrize("design", DESIGNS, ids=["random_markov", "prbs", "orthogonal_multisine"])
+@pytest.mark.parametrize("bad, message", [
+    (dict(H=0), "H must be >= 1, got 0"),
+    (dict(H="10"), "H must be an integer, got '10'"),
+    (dict(m=0), "m must be >= 1, got 0"),
+    (dict(m=2.0), "m must be an integer, got 2.0"),
+    (dict(delta_max=[-0.1, 1.0]), "delta_max must be >= 0, got [-0.1, 1.0]"),
+    (dict(delta_max=[0.5, np.nan]), "delta_max contains NaN at inputs [1]"),
+    (dict(u_prev=[np.inf, 0.0]), "u_prev must be finite, got [inf, 0.0]"),
+    (dict(u_prev=[0.0, np.nan]), "u_prev contains NaN at inputs [1]"),
+    (dict(u_prev="x"), "u_prev must be a real array of shape (2,), got 'x'"),
+    (dict(u_min=[np.inf, -1.0], u_max=[np.inf, 1.0]), "u_min must not be +inf"),
+    (dict(u_min=[-np.inf, -1.0], u_max=[-np.inf, 1.0]), "u_max must not be -inf"),
+    (dict(u_min=[-1.0, -1.0, -1.0]), "u_min must have shape (2,), got shape (3,)"),
+    (dict(u_max=[1.0, np.nan]), "u_max contains NaN at inputs [1]"),
+])
+def test_designs_reject_each_bad_common_argument_by_name(design, bad, message):
+    with pytest.raises(ValueError) as err:
+        design(**{**GOOD, **bad})
+    assert str(err.value) == message
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: random_markov(p_hold=-0.5, **GOOD), "p_hold must be in [0, 1], got -0.5"),
+    (lambda: random_markov(p_hold=np.inf, **GOOD), "p_hold must be finite, got inf"),
+    (lambda: random_markov(p_hold=np.nan, **GOOD), "p_hold is NaN"),
+    (lambda: prbs(dt=np.inf, **GOOD), "dt must be finite, got inf"),
+    (lambda: prbs(dt=0.1, bit_period=np.inf, **GOOD), "bit_period must be finite, got inf"),
+    (lambda: prbs(dt=0.1, nbits=1, **GOOD), "nbits must be >= 2, got 1"),
+    (lambda: prbs(dt=0.1, nbits="4", **GOOD), "nbits must be an integer, got '4'"),
+    (lambda: orthogonal_multisine(dt=np.inf, amplitude=1.0, f_min=0.1, f_max=2.0, **GOOD),
+     "dt must be finite, got inf"),
+    (lambda: orthogonal_multisine(dt=0.1, amplitude=1.0, f_min=-0.1, f_max=2.0, **GOOD),
+     "f_min must be >= 0, got -0.1"),
+    (lambda: orthogonal_multisine(dt=0.1, amplitude=1.0, f_min=0.1, f_max=np.nan, **GOOD), "f_max is NaN"),
+])
+def test_scalar_arguments_rejected_by_name(call, message):
+    with pytest.raises(ValueError) as err:
+        call()
+    assert str(err.value) == message
+
+
+# -- figures of merit ---------------------------------------------------------------------------
+@pytest.mark.parametrize("figure", [relative_peak_factor, max_step], ids=["relative_peak_factor", "max_step"])
+@pytest.mark.parametrize("u, message", [
+    ([["a", "b"]], "u must be a real array"),
+    (np.zeros(0), "u must have shape (H,) or (H, m) with H, m >= 1, got (0,)"),
+    (np.zeros((0, 2)), "u must have shape (H,) or (H, m) with H, m >= 1, got (0, 2)"),
+    (np.zeros((2, 0)), "u must have shape (H,) or (H, m) with H, m >= 1, got (2, 0)"),
+    (np.zeros((2, 2, 2)), "u must have shape (H,) or (H, m) with H, m >= 1, got (2, 2, 2)"),
+    ([[0.0, np.nan]], "u contains NaN"),
+])
+def test_figures_of_merit_reject_a_bad_u_by_name(figure, u, message):
+    with pytest.raises(ValueError) as err:
+        figure(u)
+    assert str(err.value) == message
+
+
+@pytest.mark.parametrize("u_prev, message", [
+    ([np.inf, 0.0], "u_prev must be finite, got [inf, 0.0]"),
+    ([0.0, np.nan], "u_prev contains NaN at inputs [1]"),
+    ([0.0], "u_prev must have shape (2,), got shape (1,)"),
+    ("x", "u_prev must be a real array of shape (2,), got 'x'"),
+])
+def test_max_step_rejects_a_bad_u_prev_by_name(u_prev, message):
+    with pytest.raises(ValueError) as err:
+        max_step(np.zeros((3, 2)), u_prev=u_prev)
+    assert str(err.value) == message
+
+
+def test_figures_of_merit_of_one_dimensional_input_are_floats():
+    # Two samples: one step of 0.5.  One sample and a u_prev: the step from u_prev, 1 - 0.25.
+    assert max_step([0.0, 0.5]) == 0.5 and type(max_step([0.0, 0.5])) is float
+    assert max_step([0.25], u_prev=[1.0]) == 0.75 and type(max_step([0.25], u_prev=[1.0])) is float
+    assert max_step([0.25]) == 0.0
+    # A two-sample square wave +-1: range 2, rms 1, so RPF = 2 / (2 sqrt 2) = 1 / sqrt 2.
+    r = relative_peak_factor([1.0, -1.0])
+    assert type(r) is float and r == pytest.approx(1.0 / math.sqrt(2.0), rel=1e-15)
+
+
+# -- boundaries the docstrings place ------------------------------------------------------------
+def test_a_pinned_box_is_valid_and_holds_its_value():
+    """u_min == u_max is a valid box (only u_min > u_max is rejected): every design holds that
+    input at the pinned value while the other one moves."""
+    box = dict(u_min=[0.3, -1.0], u_max=[0.3, 1.0])
+    u = ramp_feasible([[5.0, 5.0], [-5.0, -5.0]], [0.3, 0.0], delta_max=[0.5, 0.5], **box)
+    np.testing.assert_array_equal(u, [[0.3, 0.5], [0.3, 0.0]])  # input 1: towards 1, then towards -1
+    multisine = orthogonal_multisine(40, 0.1, 2, 1.0, 0.25, 2.0, [0.5, 0.5], [0.3, 0.0], seed=1, phase_iters=0, **box)
+    for u in (random_markov(30, 2, [0.5, 0.5], [0.3, 0.0], seed=1, **box),
+              prbs(30, 2, 0.1, [0.5, 0.5], [0.3, 0.0], seed=1, **box), multisine.u):
+        np.testing.assert_array_equal(u[:, 0], 0.3)
+        assert np.ptp(u[:, 1]) > 0
+
+
+def test_a_box_with_zero_on_its_edge_or_inside_oscillates_about_zero():
+    """The centre is 0 whenever the box contains 0, including 0 on its edge: then the largest
+    symmetric amplitude is the distance to the nearer bound (0.5 for [-1, 0.5], 0 for [-1, 0]),
+    not half the box about its midpoint."""
+    kw = dict(delta_max=[10.0], u_prev=[0.0], seed=0, clock_steps=2)
+    inside = prbs(60, 1, 0.1, u_min=[-1.0], u_max=[0.5], **kw)
+    assert sorted(set(inside[:, 0])) == [-0.5, 0.5]
+    np.testing.assert_array_equal(prbs(60, 1, 0.1, u_min=[-1.0], u_max=[0.0], **kw), 0.0)
+    ms = dict(H=40, dt=0.1, m=1, amplitude=[1.0], f_min=0.25, f_max=2.0, delta_max=[10.0], u_prev=[0.0],
+              seed=0, phase_iters=0)
+    r = orthogonal_multisine(u_min=[-1.0], u_max=[0.5], **ms)
+    np.testing.assert_array_equal(r.center, [0.0])
+    assert np.abs(r.u).max() == pytest.approx(0.5, rel=1e-12)
+    edge = orthogonal_multisine(u_min=[-1.0], u_max=[0.0], **ms)
+    np.testing.assert_array_equal(edge.center, [0.0])
+    np.testing.assert_array_equal(edge.u, 0.0)
+
+
+@pytest.mark.parametrize("u_prev, want", [(1.5, [1.0, 0.5, 0.0]), (-1.5, [-1.0, -0.5, 0.0])])
+def test_a_start_exactly_delta_max_outside_enters_in_one_step_without_warning(u_prev, want):
+    # "within delta_max of the box" includes exactly delta_max: the first step lands on the bound.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = ramp_feasible(np.zeros((3, 1)), [u_prev], [-1.0], [1.0], [0.5])
+        np.testing.assert_array_equal(out[:, 0], want)
+        u = random_markov(20, 1, [0.5], [u_prev], [-1.0], [1.0], seed=0)
+    assert u[0, 0] == want[0] and (np.abs(u) <= 1.0).all()  # a hold or either step lands on the bound
+
+
+def test_a_start_outside_with_zero_slew_limit_never_enters_and_says_so():
+    with pytest.warns(RuntimeWarning) as rec:
+        out = ramp_feasible(np.zeros((2, 2)), [2.0, 0.0], [-1.0, -1.0], [1.0, 1.0], [0.0, 0.5])
+    np.testing.assert_array_equal(out, [[2.0, 0.0], [2.0, 0.0]])
+    assert str(rec[0].message) == (
+        "ramp_feasible: u_prev is farther than delta_max outside [u_min, u_max] for inputs [0] (gap [1.0]); "
+        "the slew limit takes precedence and the sequence ramps into the box at delta_max per step, "
+        "entering it after [inf] steps")
+
+
+# -- PRBS: its warning, the default clock at its boundaries, offset centres, the sequence layout ----
+def test_prbs_warning_names_prbs():
+    with pytest.warns(RuntimeWarning, match=r"^prbs: u_prev is farther than delta_max outside .* inputs \[0\] "
+                                            r"\(gap \[2\.0\]\).* after \[4\.0\] steps"):
+        u = prbs(10, 1, 0.1, [0.5], [3.0], [-1.0], [1.0], seed=0)
+    np.testing.assert_allclose(u[:4, 0], [2.5, 2.0, 1.5, 1.0])
+
+
+def test_prbs_default_clock_and_register_at_their_boundaries():
+    """Default clock ceil(2 a / delta) + 1, counting only inputs that can move; default register
+    the longest with N * clock <= H.  Each case worked by hand."""
+    def same(H, m, d, box, **explicit):
+        np.testing.assert_array_equal(prbs(H, m, 0.1, d, np.zeros(m), seed=2, **box),
+                                      prbs(H, m, 0.1, d, np.zeros(m), seed=2, **explicit, **box))
+
+    half = dict(u_min=[-0.5], u_max=[0.5])
+    same(100, 1, [0.3], half, clock_steps=5, nbits=4)      # a = 0.5: ceil(1 / 0.3) + 1 = 5; 15 * 5 <= 100 < 31 * 5
+    one = dict(u_min=[-1.0, -1.0], u_max=[1.0, 1.0])
+    same(60, 2, [10.0, 10.0], one, clock_steps=2, nbits=4)  # 31 * 2 = 62 > 60: 4 bits
+    same(62, 2, [10.0, 10.0], one, clock_steps=2, nbits=5)  # 31 * 2 = 62 fits exactly: 5 bits
+    # An input with delta_max = 0 (a = 1) cannot move, so it does not lengthen the clock:
+    # ceil(2 / 10) + 1 = 2 from the other input (not ceil(2 / 1) + 1 = 3).
+    same(100, 2, [0.0, 10.0], one, clock_steps=2, nbits=5)
+    # No input can move: nothing to clock; every input holds u_prev.
+    held = prbs(10, 2, 0.1, [0.0, 0.0], [0.2, -0.3], seed=0, **one)
+    np.testing.assert_array_equal(held, np.tile([0.2, -0.3], (10, 1)))
+
+
+# _slew_step's sign(0) * inf (see above): harmless nan that numpy warns about.
+@pytest.mark.filterwarnings("ignore:invalid value encountered in multiply:RuntimeWarning")
+def test_prbs_default_clock_is_one_sample_when_no_input_needs_a_ramp():
+    """An infinite slew limit jumps between the levels (ceil(2 a / inf) = 0 ramp steps) and a
+    zero amplitude (box [0, 1] about 0) has nothing to ramp: the default clock is 0 + 1 = 1
+    sample per bit, and the register the longest with N <= 100 (63, 6 bits)."""
+    args = (100, 2, 0.1, [np.inf, 0.5], [0.0, 0.0], [-1.0, 0.0], [1.0, 1.0])
+    u = prbs(*args, seed=2)
+    np.testing.assert_array_equal(u, prbs(*args, seed=2, clock_steps=1, nbits=6))
+    assert set(u[:, 0]) == {-1.0, 1.0} and (u[:, 1] == 0.0).all()
+
+
+@pytest.mark.parametrize("amplitude", [None, [0.5]])
+@pytest.mark.parametrize("c", [-2.0, 2.0])
+def test_prbs_about_an_offset_centre_is_the_zero_centred_sequence_moved(c, amplitude):
+    """Levels are centre +- amplitude: a box [c - 1, c + 1] that excludes 0 (centre c) gives the
+    sequence of the box [-1, 1] moved by c, with the same default amplitude (1) and clock, for a
+    box below zero as for one above it."""
+    kw = dict(delta_max=[0.5], seed=4, amplitude=amplitude)
+    zero = prbs(80, 1, 0.1, u_prev=[0.0], u_min=[-1.0], u_max=[1.0], **kw)
+    moved = prbs(80, 1, 0.1, u_prev=[c], u_min=[c - 1.0], u_max=[c + 1.0], **kw)
+    np.testing.assert_allclose(moved, zero + c, atol=1e-12)
+    a = 1.0 if amplitude is None else 0.5
+    assert moved.min() == pytest.approx(c - a) and moved.max() == pytest.approx(c + a)  # both levels reached
+
+
+def _m_sequence_15():
+    """The 15-bit m-sequence scipy.signal.max_len_seq(4) documents (taps [3], state all ones):
+    b[n + 4] = b[n] xor b[n + 3] from 1, 1, 1, 1."""
+    b = [1, 1, 1, 1]
+    while len(b) < 15:
+        b.append(b[-4] ^ b[-1])
+    return np.array(b)
+
+
+def test_prbs_inputs_are_the_documented_m_sequence_and_its_reversal_shifted_n_over_m_apart():
+    """prbs docstring: even inputs get the m-sequence itself, odd inputs its time reversal (the
+    reciprocal polynomial's m-sequence), input j circularly shifted by r + j * N // m bits with
+    r seeded: the inputs' starts are spread evenly round the period, and inputs 0 and 1 are
+    different m-sequences (not shifts of each other), so no input is a delayed copy of its
+    neighbour.  N = 15, m = 4: shifts r, r + 3, r + 7, r + 11 (input 2 is input 0 seven bits on,
+    input 3 is input 1 eight bits on)."""
+    N, m = 15, 4
+    base = _m_sequence_15()
+    rev = base[::-1]
+    assert not any(np.array_equal(rev, np.roll(base, s)) for s in range(N))  # really different
+    for seed in (0, 5):
+        u = prbs(N, m, 0.1, np.full(m, 10.0), np.zeros(m), -np.ones(m), np.ones(m), seed=seed,
+                 clock_steps=1, nbits=4)
+        bits = (u > 0).astype(int)
+        r = [s for s in range(N) if np.array_equal(bits[:, 0], np.roll(base, -s))]
+        assert len(r) == 1, "input 0 is not a circular shift of the m-sequence"
+        for j in range(m):
+            want = np.roll(base if j % 2 == 0 else rev, -((r[0] + j * N // m) % N))
+            np.testing.assert_array_equal(bits[:, j], want, err_msg=f"input {j}, seed {seed}")
+
+
+# -- multisine: the deadline inside a stage, the random starts -----------------------------------
+class _StepClock:
+    """A stand-in for the time module whose perf_counter reads 0 once and 2 from then on: a
+    deadline of 1 passes right after the first reading, whatever the machine's speed."""
+
+    def __init__(self):
+        self.readings = 0
+
+    def perf_counter(self):
+        self.readings += 1
+        return 0.0 if self.readings == 1 else 2.0
+
+
+def test_multisine_deadline_passing_inside_a_stage_stops_that_stage(monkeypatch):
+    """deadline: "stop there with the best phases so far".  The clock passes the deadline just
+    after the first stage of input 0 has started, so that stage stops after the iteration it is
+    in: the phases are those of a stage limited to one iteration (phase_iters=1, where the
+    same clock stops the run before the second stage), not of a stage run to its 100
+    iterations; input 1, started after the deadline, keeps Schroeder's phases."""
+    def run(**kw):
+        monkeypatch.setattr(baselines, "time", _StepClock())
+        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
+
+    stopped = run(phase_iters=100)
+    one_iteration = run(phase_iters=1)
+    monkeypatch.undo()
+    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    np.testing.assert_array_equal(stopped.phases[0], one_iteration.phases[0])
+    np.testing.assert_array_equal(stopped.u, one_iteration.u)
+    assert np.max(np.abs(np.angle(np.exp(1j * (stopped.phases[0] - schroeder.phases[0]))))) > 1e-3
+    np.testing.assert_array_equal(stopped.phases[1], schroeder.phases[1])
+
+
+def test_multisine_random_starts_are_uniform_phases(monkeypatch):
+    """The n_starts - 1 random starts are seeded uniform phases on [0, 2 pi) (like
+    phases="random"), whatever the number of harmonics M per input (here M = 2, so a range tied
+    to M would show).  200 draws per input: the mean is pi within 5 standard errors
+    (2 pi / sqrt(12 * 200) = 0.128 each) and both halves of the circle get about half."""
+    seen = []
+    real = baselines._optimise_phases
+
+    def spy(theta, starts, *a, **k):
+        seen.append(np.array(starts[1:]))
+        return real(theta, starts, *a, **k)
+
+    monkeypatch.setattr(baselines, "_optimise_phases", spy)
+    r = orthogonal_multisine(**_multisine_kw(f_max=1.0, n_starts=101, phase_iters=0))
+    assert [h.size for h in r.harmonics] == [2, 2]
+    for draws in seen:
+        x = draws.ravel()
+        assert x.size == 200 and x.min() >= 0.0 and x.max() < 2 * np.pi
+        assert abs(x.mean() - np.pi) < 5 * 2 * np.pi / np.sqrt(12 * x.size)
+        assert abs(np.mean(x > np.pi) - 0.5) < 5 * np.sqrt(0.25 / x.size)
+
+
+# -- random Markov: the documented step distribution at a non-default p_hold ----------------------
+def test_random_markov_holds_with_p_hold_and_steps_up_or_down_with_equal_odds():
+    """p_hold = 0.3: each step holds with probability 0.3, else moves by exactly +delta or
+    -delta with probability 0.35 each; binomial tolerances of 4 standard errors over the
+    H * m = 6000 draws (a wide box, so no step is cut at a bound)."""
+    H, m, p = 3000, 2, 0.3
+    u = random_markov(H, m, np.full(m, 0.01), np.zeros(m), np.full(m, -100.0), np.full(m, 100.0), seed=11, p_hold=p)
+    steps = np.round(np.diff(np.vstack([np.zeros(m), u]), axis=0) / 0.01, 9)
+    assert np.isin(steps, [-1.0, 0.0, 1.0]).all()
+    n = steps.size
+    for value, prob in ((0.0, p), (1.0, (1 - p) / 2), (-1.0, (1 - p) / 2)):
+        assert abs(np.mean(steps == value) - prob) < 4 * np.sqrt(prob * (1 - prob) / n), value
