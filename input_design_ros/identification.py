@@ -373,7 +373,7 @@ class SufficientStats:
         X, U, Xn = split_snapshots(X, U, Xnext)
         if X.shape[0] != self.n or U.shape[0] != self.m:
             raise DataError(f"block has n={X.shape[0]}, m={U.shape[0]}; expected {self.n}, {self.m}")
-        check_finite("X", np.hstack([X, Xn]), None)
+        check_finite("X", np.hstack([X, Xn]), self.state_names)
         check_finite("U", U, self.control_names)
         Z = np.vstack([X, U])
         w, decay = block_weights(self.forgetting, Z.shape[1])

@@ -249,3 +249,14 @@ def test_snapshot_shape_and_count_messages():
         with pytest.raises(DataError) as err:
             fit_least_squares(X[:, :-1], Ub, Xn)
         assert str(err.value) == f"shapes disagree: X{X[:, :-1].shape}, U{Ub.shape}, X'{Xn.shape}"
+
+
+def test_block_nan_in_a_state_names_the_state():
+    # The online block path names states as the batch fit and the per-sample path do.
+    X = np.ones((2, 6))
+    X[1, 3] = np.nan
+    stats = SufficientStats(2, 2, state_names=STATES, control_names=CONTROLS)
+    with pytest.raises(DataError) as err:
+        stats.add_block(X, np.ones((2, 5)))
+    assert str(err.value) == "X contains NaN/inf in q (first at sample 3; 2 values in all)"
+    assert stats.count == 0
