@@ -10,6 +10,7 @@ from input_design_ros.identification import (
     DataError,
     Scaling,
     SufficientStats,
+    check_finite,
     fit_least_squares,
     identify,
     numerical_rank,
@@ -251,6 +252,49 @@ def test_snapshot_shape_and_count_messages():
         assert str(err.value) == f"shapes disagree: X{X[:, :-1].shape}, U{Ub.shape}, X'{Xn.shape}"
 
 
+# --- Gaps a second mutation run found (names in messages, the rank rule's tolerance and scale,
+# constant and dependent signals, forgetting across blocks).  Each expected value is worked by
+# hand or computed independently (an explicit loop, numpy's SVD), never by the module.
+
+
+@pytest.mark.parametrize("where, row, names, label", [
+    ("X", 1, True, "q"), ("X", 1, False, "x1"), ("U", 1, True, "throttle"), ("U", 0, False, "u0"),
+])
+def test_batch_fit_names_the_signal_holding_a_nan(where, row, names, label):
+    # fit_least_squares on its own (identify checks before it): a NaN in X's column 7 is both a
+    # regressor x_7 and the target of step 6, so X and X' hold 2 bad values; in U, 1.
+    X, U, _, _ = _data()
+    (X if where == "X" else U)[row, 7] = np.nan
+    kw = dict(state_names=STATES, control_names=CONTROLS) if names else {}
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U, **kw)
+    count = 2 if where == "X" else 1
+    assert str(err.value) == f"{where} contains NaN/inf in {label} (first at sample 7; {count} values in all)"
+
+
+def test_nan_messages_list_the_first_five_signals():
+    A = np.ones((7, 4))
+    A[[0, 3], 2] = np.inf
+    with pytest.raises(DataError) as err:
+        check_finite("X", A, ["a", "b", "c", "d", "e", "f", "g"])
+    assert str(err.value) == "X contains NaN/inf in a, d (first at sample 2; 2 values in all)"
+    A[:, 2] = np.nan  # all seven rows: the message names five and counts all
+    with pytest.raises(DataError) as err:
+        check_finite("X", A)
+    assert str(err.value) == ("X contains NaN/inf in row 0, row 1, row 2, row 3, row 4 "
+                              "(first at sample 2; 7 values in all)")
+
+
+def test_wrong_number_of_names_is_said():
+    X, U, _, _ = _data(k=20)
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U, state_names=["pitch"])
+    assert str(err.value) == "1 x names given for 2 x signals"
+    with pytest.raises(DataError) as err:
+        SufficientStats.from_data(X, U, control_names=["a", "b", "c"]).fit()
+    assert str(err.value) == "3 u names given for 2 u signals"
+
+
 def test_block_nan_in_a_state_names_the_state():
     # The online block path names states as the batch fit and the per-sample path do.
     X = np.ones((2, 6))
@@ -260,3 +304,20 @@ def test_block_nan_in_a_state_names_the_state():
         stats.add_block(X, np.ones((2, 5)))
     assert str(err.value) == "X contains NaN/inf in q (first at sample 3; 2 values in all)"
     assert stats.count == 0
+
+
+def test_a_failed_factorisation_is_a_data_error(monkeypatch):
+    # Z Z^T that passes the rank check can still fail Cholesky by rounding (an eigenvalue a few
+    # ulps above the threshold); such a failure reaches the caller as a DataError, not LinAlgError.
+    import scipy.linalg as sla
+
+    def fail(*args, **kwargs):
+        raise np.linalg.LinAlgError("2-th leading minor not positive definite")
+
+    X, U, _, _ = _data(k=30)
+    stats = SufficientStats.from_data(X, U)
+    monkeypatch.setattr(sla, "cho_factor", fail)
+    with pytest.raises(DataError) as err:
+        stats.fit()
+    assert str(err.value) == ("Z Z^T is not positive definite (2-th leading minor not positive definite); "
+                              "excite every signal")
