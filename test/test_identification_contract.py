@@ -14,6 +14,7 @@ from input_design_ros.identification import (
     fit_least_squares,
     identify,
     numerical_rank,
+    rank_report,
 )
 
 STATES = ("pitch", "q")
@@ -304,6 +305,99 @@ def test_block_nan_in_a_state_names_the_state():
         stats.add_block(X, np.ones((2, 5)))
     assert str(err.value) == "X contains NaN/inf in q (first at sample 3; 2 values in all)"
     assert stats.count == 0
+
+
+def test_numerical_rank_is_about_collinearity_not_units():
+    # Two independent signals, one 1e-10 the size of the other: rank 2 (a Gram diagonal below
+    # 1 is scaled like any other); the unscaled eigenvalue ratio 1e-20 would say 1.
+    assert numerical_rank(np.diag([1e-20, 1.0])) == 2
+    Z = np.array([[1.0, 0.0, 1.0, 2.0], [0.0, 1e-10, 2e-10, -1e-10]])
+    assert numerical_rank(Z @ Z.T) == 2
+    # ... and a dependent pair stays dependent in any units.
+    Z = np.array([[1.0, 0.0, 1.0, 2.0], [2e-10, 0.0, 2e-10, 4e-10]])
+    assert numerical_rank(Z @ Z.T) == 1
+
+
+def test_numerical_rank_tolerance_is_relative_to_the_largest_direction():
+    # Unit-diagonal Gram [[1, .9], [.9, 1]]: eigenvalues 0.1 and 1.9, singular values of Z in
+    # the ratio sqrt(0.1 / 1.9) = 0.229: below rtol = 0.25, so rank 1 (a threshold divided by
+    # the largest eigenvalue instead of multiplied would keep it).
+    G = np.array([[1.0, 0.9], [0.9, 1.0]])
+    assert np.sqrt(0.1 / 1.9) < 0.25
+    assert numerical_rank(G, rtol=0.25) == 1
+    assert numerical_rank(G) == 2
+    # A direction exactly at the threshold is not below it: the identity (every eigenvalue 1,
+    # threshold rtol^2 * 1 * d = 0.25 * 4 = 1 exactly) keeps its full rank.
+    assert numerical_rank(np.eye(4), rtol=0.5) == 4
+
+
+def test_rank_report_honours_its_tolerance_and_needs_no_row_sums():
+    G = np.array([[1.0, 0.9], [0.9, 1.0]])
+    assert rank_report(G, ["a", "b"], 10) is None
+    assert rank_report(G, ["a", "b"], 10, rtol=0.25) == (
+        "rank-deficient data: Z = [X; U] has rank 1 of 2 over 10 samples; linearly dependent: a, b; "
+        "excite every input with a varying signal")
+
+
+def test_rank_report_two_samples_can_show_a_constant():
+    # z_1 = (1, 5), z_2 = (2, 5): full rank, but b never moves.
+    Z = np.array([[1.0, 2.0], [5.0, 5.0]])
+    assert rank_report(Z @ Z.T, ["a", "b"], 2, Z.sum(axis=1)) == (
+        "degenerate data over 2 samples; constant: b (= 5); excite every input with a varying signal")
+
+
+@pytest.mark.parametrize("level, shown", [(0.01, "0.01"), (1e-3, "0.001"), (1e3, "1000")])
+def test_constant_is_judged_relative_to_the_signal_size(level, shown):
+    # u1 = level * (1 +- 1e-7) alternating: mean = level, variance = 1e-14 level^2 exactly in
+    # reals, far below the 1e-12 mean^2 that counts as constant, at any level (a small level,
+    # sum of squares below 1, included).
+    X, U = _three_two()
+    u1 = level * (1.0 + 1e-7 * (-1.0) ** np.arange(U.shape[1]))
+    assert np.var(u1) / np.mean(u1) ** 2 < 1e-12
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, np.vstack([U[:1], u1]))
+    assert str(err.value) == (f"degenerate data over 50 samples; constant: u1 (= {shown}); "
+                              "excite every input with a varying signal")
+
+
+def test_two_constant_inputs():
+    # u0 = 0.3 and u1 = -2: each constant, and together dependent (2 u0 + 0.3 u1 = 0).
+    X, U = _three_two()
+    U = np.vstack([np.full(U.shape[1], 0.3), np.full(U.shape[1], -2.0)])
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U)
+    assert str(err.value) == (
+        "rank-deficient data: Z = [X; U] has rank 4 of 5 over 50 samples; constant: u0 (= 0.3), u1 (= -2); "
+        "linearly dependent: u0, u1; excite every input with a varying signal")
+
+
+def test_dependency_is_named_by_its_coefficients_in_data_units():
+    # u2 = u0 + 10 u1 with u1 a hundredth the size of u0: the dependency u0 + 10 u1 - u2 = 0 has
+    # coefficients (0.1, 1, -0.1) of the largest, all above 5 %, so all three are named.
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(1, 41))
+    u0, u1 = rng.normal(size=40), 0.01 * rng.normal(size=40)
+    U = np.vstack([u0, u1, u0 + 10 * u1])
+    # Independently: the left singular vector of Z for its smallest singular value.
+    c = np.linalg.svd(np.vstack([X[:, :-1], U]))[0][:, -1]
+    np.testing.assert_allclose(np.abs(c[1:]) / np.abs(c).max(), [0.1, 1.0, 0.1], rtol=1e-6)
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U)
+    assert str(err.value) == (
+        "rank-deficient data: Z = [X; U] has rank 3 of 4 over 40 samples; linearly dependent: u0, u1, u2; "
+        "excite every input with a varying signal")
+
+
+def test_a_signal_that_is_a_small_multiple_of_another_carries_no_information():
+    # u0 = u1 / 100: the dependency 100 u0 - u1 = 0 has coefficients (1, -0.01) of the largest,
+    # so u0 alone is named.
+    X, U = _three_two()
+    U = np.vstack([U[0] / 100.0, U[0]])
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U)
+    assert str(err.value) == (
+        "rank-deficient data: Z = [X; U] has rank 4 of 5 over 50 samples; u0 carries no independent "
+        "information; excite every input with a varying signal")
 
 
 def test_a_failed_factorisation_is_a_data_error(monkeypatch):
