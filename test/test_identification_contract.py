@@ -10,6 +10,7 @@ from input_design_ros.identification import (
     DataError,
     Scaling,
     SufficientStats,
+    block_weights,
     check_finite,
     fit_least_squares,
     identify,
@@ -415,3 +416,64 @@ def test_a_failed_factorisation_is_a_data_error(monkeypatch):
         stats.fit()
     assert str(err.value) == ("Z Z^T is not positive definite (2-th leading minor not positive definite); "
                               "excite every signal")
+
+
+def test_block_weights_by_hand():
+    w, decay = block_weights(0.5, 3)
+    np.testing.assert_array_equal(w, [0.25, 0.5, 1.0])  # oldest first
+    assert decay == 0.125
+    w, decay = block_weights(1.0, 3)
+    np.testing.assert_array_equal(w, [1.0, 1.0, 1.0])
+    assert decay == 1.0
+    w, decay = block_weights(0.9, 1)
+    np.testing.assert_array_equal(w, [1.0])
+    assert decay == 0.9
+
+
+@pytest.mark.parametrize("lam", [1.0, 0.9])
+def test_blocks_and_samples_with_forgetting_equal_the_explicit_weighted_sums(lam):
+    # Three blocks and two single samples in a row: every statistic is the sum over all K
+    # samples of lam^age times its term, age K-1 for the oldest; the weight sum is the
+    # geometric series (1 - lam^K) / (1 - lam) (K without forgetting).
+    rng = np.random.default_rng(11)
+    n, m, K = 2, 1, 23
+    X, U = rng.normal(size=(n, K + 1)), rng.normal(size=(m, K))
+    stats = SufficientStats(n, m, forgetting=lam)
+    stats.add_block(X[:, :8], U[:, :7])
+    stats.add(X[:, 7], U[:, 7], X[:, 8])
+    stats.add_block(X[:, 8:16], U[:, 8:15])
+    stats.add(X[:, 15], U[:, 15], X[:, 16])
+    stats.add_block(X[:, 16:], U[:, 16:])
+    ZZ, XnZ, XnXn, Zsum = np.zeros((3, 3)), np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(3)
+    for t in range(K):
+        a = lam ** (K - 1 - t)
+        z = np.concatenate([X[:, t], U[:, t]])
+        ZZ += a * np.outer(z, z)
+        XnZ += a * np.outer(X[:, t + 1], z)
+        XnXn += a * np.outer(X[:, t + 1], X[:, t + 1])
+        Zsum += a * z
+    for got, want in ((stats.ZZ, ZZ), (stats.XnZ, XnZ), (stats.XnXn, XnXn), (stats.Zsum, Zsum)):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert stats.count == pytest.approx(K if lam == 1.0 else (1 - lam**K) / (1 - lam), rel=1e-12)
+
+
+def test_online_sample_may_come_as_a_column_or_a_scalar():
+    # add() takes any array of n (m, n) values: a column read from a message, or a bare number
+    # for a one-state, one-input model.  Expected: the outer products written out.
+    x, u, xn = np.array([1.0, -2.0]), np.array([0.5, 3.0]), np.array([4.0, 0.25])
+    z = np.array([1.0, -2.0, 0.5, 3.0])
+    col = SufficientStats(2, 2)
+    col.add(x[:, None], u[None, :], xn[:, None])
+    np.testing.assert_array_equal(col.ZZ, np.outer(z, z))
+    np.testing.assert_array_equal(col.XnZ, np.outer(xn, z))
+    np.testing.assert_array_equal(col.XnXn, np.outer(xn, xn))
+    np.testing.assert_array_equal(col.Zsum, z)
+    one = SufficientStats(1, 1)
+    one.add(2.0, 3.0, 5.0)
+    np.testing.assert_array_equal(one.ZZ, [[4.0, 6.0], [6.0, 9.0]])
+    np.testing.assert_array_equal(one.XnZ, [[10.0, 15.0]])
+    # A NaN in a column next state is named as in a flat one.
+    stats = SufficientStats(2, 2, state_names=STATES, control_names=CONTROLS)
+    with pytest.raises(DataError) as err:
+        stats.add(x, u, np.array([[1.0], [np.nan]]))
+    assert str(err.value) == "sample x' contains NaN/inf (1 values, first: q)"
