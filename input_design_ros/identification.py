@@ -110,8 +110,14 @@ def rank_report(
             for i in range(d)
             if diag[i] > 0.0 and var[i] <= 1e-12 * mean[i] ** 2
         ]
-    s, w, V, null = _null_directions(gram, rtol)
-    rank = int(d - null.sum())
+    # Rank and dependencies of the signals that are not identically zero: each zero signal is an
+    # exact null direction of its own, and eigh mixes those into the others' (the same eigenvalue
+    # 0), which named one dependency twice, as a single signal, or not at all.
+    live = np.flatnonzero(diag > 0.0)
+    null = np.zeros(0, dtype=bool)
+    if live.size:
+        s, w, V, null = _null_directions(gram[np.ix_(live, live)], rtol)
+    rank = int(live.size - null.sum())
     if rank == d and not zero and not constant:
         return None
     parts = [f"rank-deficient data: Z = [X; U] has rank {rank} of {d} over {samples:g} samples"]
@@ -124,10 +130,10 @@ def rank_report(
     for j in np.flatnonzero(null):
         v = V[:, j] / s
         v = v / np.max(np.abs(v))
-        involved = [names[i] for i in np.flatnonzero(np.abs(v) > 0.05) if names[i] not in zero]
+        involved = [names[live[i]] for i in np.flatnonzero(np.abs(v) > 0.05)]
         if len(involved) == 1:
             parts.append(f"{involved[0]} carries no independent information")
-        elif involved:
+        else:
             parts.append("linearly dependent: " + ", ".join(involved))
     parts.append("excite every input with a varying signal")
     return "; ".join(parts)

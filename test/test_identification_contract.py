@@ -477,3 +477,21 @@ def test_online_sample_may_come_as_a_column_or_a_scalar():
     with pytest.raises(DataError) as err:
         stats.add(x, u, np.array([[1.0], [np.nan]]))
     assert str(err.value) == "sample x' contains NaN/inf (1 values, first: q)"
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_a_zero_signal_beside_a_dependent_pair_names_each_once(seed):
+    # u0 identically zero and u1 = x0 / 2 (x0 - 2 u1 = 0: coefficients 0.5 and 1 of the largest):
+    # rank 2 of 4, u0 named zero and the pair named once, whatever the data.  eigh used to mix
+    # u0's null direction into the pair's and named the pair twice (seeds 0, 8 and 11 here).
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(2, 31)) * np.array([[1e-3], [1e3]])
+    U = np.vstack([np.zeros(30), 0.5 * X[0, :-1]])
+    message = ("rank-deficient data: Z = [X; U] has rank 2 of 4 over 30 samples; identically zero: u0; "
+               "linearly dependent: x0, u1; excite every input with a varying signal")
+    with pytest.raises(DataError) as err:
+        fit_least_squares(X, U)
+    assert str(err.value) == message
+    with pytest.raises(DataError) as err:
+        SufficientStats.from_data(X, U).fit()
+    assert str(err.value) == message
