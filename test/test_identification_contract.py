@@ -495,3 +495,15 @@ def test_a_zero_signal_beside_a_dependent_pair_names_each_once(seed):
     with pytest.raises(DataError) as err:
         SufficientStats.from_data(X, U).fit()
     assert str(err.value) == message
+
+
+def test_all_signals_zero():
+    # Nothing moves at all: rank 0, every signal named, no dependency to name.
+    message = ("rank-deficient data: Z = [X; U] has rank 0 of 4 over 30 samples; identically zero: x0, x1, u0, u1; "
+               "excite every input with a varying signal")
+    with pytest.raises(DataError) as err:
+        fit_least_squares(np.zeros((2, 31)), np.zeros((2, 30)))
+    assert str(err.value) == message
+    with pytest.raises(DataError) as err:
+        SufficientStats.from_data(np.zeros((2, 31)), np.zeros((2, 30))).fit()
+    assert str(err.value) == message
