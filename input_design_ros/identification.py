@@ -141,7 +141,9 @@ def rank_report(
 
 def _null_directions(gram: np.ndarray, rtol: float = RANK_RTOL):
     """Scale to unit diagonal (so the test is about collinearity, not units), then find the
-    eigen-directions below rtol^2 of the largest: (scale, eigenvalues, vectors, null mask)."""
+    eigen-directions below d rtol^2 of the largest (a singular value of the unit-diagonal Z
+    below sqrt(d) rtol of the largest; the sqrt(d) grows the tolerance with the number of
+    signals, as the usual max(shape) eps rule does): (scale, eigenvalues, vectors, null mask)."""
     diag = np.diag(gram)
     s = np.sqrt(np.where(diag > 0, diag, 1.0))
     corr = gram / np.outer(s, s)
@@ -151,8 +153,8 @@ def _null_directions(gram: np.ndarray, rtol: float = RANK_RTOL):
 
 
 def numerical_rank(gram: np.ndarray, rtol: float = RANK_RTOL) -> int:
-    """Rank of ``Z Z^T`` (d x d) as the fit sees it: directions below ``rtol`` of the largest
-    singular value of the unit-diagonal Z, and identically zero signals, do not count."""
+    """Rank of ``Z Z^T`` (d x d) as the fit sees it: directions below ``sqrt(d) rtol`` of the
+    largest singular value of the unit-diagonal Z, and identically zero signals, do not count."""
     gram = np.asarray(gram, float)
     if gram.size == 0:
         return 0
