@@ -233,3 +233,89 @@ def test_dmdc_argument_errors_name_the_problem():
     with pytest.raises(DataError) as err:
         dmdc(np.zeros((4, 31)), np.zeros((1, 30)))
     assert str(err.value) == "all snapshots are zero"
+
+
+def test_a_still_state_is_not_a_mode_beside_a_dominant_one():
+    """'Numerically nonzero' is relative to the largest singular value: a state that never
+    moves gives Gram eigenvalues at rounding level (~1e-8 of the largest singular value after
+    the square root), which stay out even when every other mode is 1e4 times smaller than the
+    first. Untruncated, the model is then least squares on the moving states."""
+    rng = np.random.default_rng(16)
+    X, U = _noisy_system(rng, n=4, m=1)
+    X[0] *= 1e4  # a change of units of state 0: the same linear system
+    still = np.vstack([X, np.zeros((1, X.shape[1]))])
+    model = dmdc(still, U)
+    assert (model.r, model.p) == (4, 5)
+    ls = fit_least_squares(X, U)
+    A, B = _full_space(model)
+    np.testing.assert_allclose(A[:4, :4], ls.A, atol=1e-6 * np.abs(ls.A).max())
+    np.testing.assert_allclose(B[:4], ls.B, atol=1e-6 * np.abs(ls.B).max())
+    assert np.abs(A[4]).max() < 1e-9 * np.abs(ls.A).max() and np.abs(B[4]).max() < 1e-9 * np.abs(ls.B).max()
+
+
+def test_single_precision_snapshots_give_the_double_precision_model():
+    """float32 data are converted before the Gram product: the model is the exact one of the
+    same values in double precision (a float32 Gram matrix would be good to ~1e-4 only)."""
+    rng = np.random.default_rng(17)
+    X, U = _noisy_system(rng)
+    X32, U32 = X.astype(np.float32), U.astype(np.float32)
+    model = dmdc(X32, U32, p=7, r=5)
+    A_ref, B_ref, St, Sh = _svd_reference(X32.astype(float), U32.astype(float), 7, 5)
+    np.testing.assert_allclose(model.sv_z, St, rtol=1e-9)
+    np.testing.assert_allclose(model.sv_x, Sh, rtol=1e-9)
+    A, B = _full_space(model)
+    np.testing.assert_allclose(A, A_ref, atol=1e-8 * np.abs(A_ref).max())
+    np.testing.assert_allclose(B, B_ref, atol=1e-8 * np.abs(B_ref).max())
+
+
+def test_degenerate_data_get_a_clear_error():
+    rng = np.random.default_rng(18)
+    X, U = _noisy_system(rng, n=4, m=1, k=30)
+    # one sample cannot fit r + m = 2 regressors (a 1 x 1 Gram matrix has one eigenvalue)
+    with pytest.raises(DataError) as err:
+        dmdc(X[:, :2], U[:, :1])
+    assert str(err.value) == "too few samples: 1 for r + m = 2 reduced regressors"
+    # an input that never moves: its row of Z~ Z~^T is zero
+    with pytest.raises(DataError) as err:
+        dmdc(X, np.zeros_like(U), r=3, p=4)
+    assert str(err.value).startswith("reduced data are rank-deficient (")
+    assert str(err.value).endswith("); excite every input")
+    # nothing to regress on: states (but the last) and inputs all zero
+    S = np.zeros_like(X)
+    S[:, -1] = 1.0
+    with pytest.raises(DataError) as err:
+        dmdc(S, np.zeros_like(U))
+    assert str(err.value) == "all snapshots are zero"
+    # nothing to predict: every next state zero
+    S = np.zeros_like(X)
+    S[:, 0] = 1.0
+    with pytest.raises(DataError) as err:
+        dmdc(S, U)
+    assert str(err.value) == "all snapshots are zero"
+
+
+def test_energy_ranks_when_z_needs_more_modes_than_the_regressors():
+    """Separate X' lets Z = [X; U] be flat (every mode needed) while X' has one dominant mode:
+    the energy rank of Z, not r + m, decides p. And with many inputs and few states the floor
+    r + m reaches past n."""
+    rng = np.random.default_rng(19)
+    n, m, k = 10, 1, 300
+    X = rng.normal(size=(n, k))
+    U = rng.normal(size=(m, k))
+    Xn = np.outer(rng.normal(size=n), rng.normal(size=n) @ X) + 0.01 * rng.normal(size=(n, k))
+    sz = np.linalg.svd(np.vstack([X, U]), compute_uv=False)
+    sx = np.linalg.svd(Xn, compute_uv=False)
+    model = dmdc(X, U, energy=0.9, Xnext=Xn)
+    r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= 0.9 - 1e-12)) + 1
+    p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= 0.9 - 1e-12)) + 1
+    assert r + m < p  # the case this test is for
+    assert (model.r, model.p) == (r, p)
+    assert model.energy_z == pytest.approx(np.sum(sz[:p] ** 2) / np.sum(sz**2), rel=1e-9)
+    # n = 3 states, m = 3 inputs
+    X, U = _noisy_system(rng, n=3, m=3)
+    sz = np.linalg.svd(np.vstack([X[:, :-1], U]), compute_uv=False)
+    sx = np.linalg.svd(X[:, 1:], compute_uv=False)
+    model = dmdc(X, U, energy=0.5)
+    r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= 0.5 - 1e-12)) + 1
+    p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= 0.5 - 1e-12)) + 1
+    assert p < r + 3 and (model.r, model.p) == (r, r + 3)
