@@ -345,9 +345,12 @@ def test_many_inputs_few_states_keep_p_up_to_n_plus_m():
     np.testing.assert_allclose(fast.sv_z, exact.sv_z, rtol=1e-9)
     assert _eig_distance(fast.A, np.linalg.eigvals(exact.A)) < 1e-8
     fast = dmdc(X, U, energy=0.9, solver="randomized", oversample=2)
-    exact = dmdc(X, U, energy=0.9)
-    assert (fast.p, fast.r) == (exact.p, exact.r)
-    assert fast.p == fast.r + m  # the floor decides here
+    sz = np.linalg.svd(np.vstack([X[:, :-1], U]), compute_uv=False)
+    sx = np.linalg.svd(X[:, 1:], compute_uv=False)
+    r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= 0.9 - 1e-12)) + 1
+    p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= 0.9 - 1e-12)) + 1
+    assert p < r + m  # the floor r + m decides here, and it passes n
+    assert (fast.p, fast.r) == (r + m, r)
 
 
 def test_single_precision_snapshots_give_double_precision_energies():
