@@ -213,33 +213,35 @@ def _taken(log):
 def test_the_solver_and_the_ranks_choose_the_path_and_the_width(trace):
     """The documented rule: "gram" never sketches; "randomized" with p, r or energy (any one)
     sketches l = max(sketch, rank + oversample) columns, doubles while the kept ranks plus the
-    margin do not fit, and takes the exact path only past k / 2 columns."""
+    margin do not fit, and takes the exact path only past k / 2 columns. (The widths are
+    given, not the defaults: those are internal accuracy, free to change.)"""
+    rnd = dict(solver="randomized", sketch=32, oversample=10)
     X, U, _, _ = latent_system(n=2000, k=300, seed=8)
     exact = dmdc(X, U, r=8, p=9)
     assert _taken(trace) == ([], 2)
-    fast = dmdc(X, U, r=8, p=9, solver="randomized")
+    fast = dmdc(X, U, r=8, p=9, **rnd)
     assert _taken(trace) == ([32], 0) and (fast.r, fast.p) == (8, 9)
     # exactly rank + oversample columns: enough, no doubling
     fast = dmdc(X, U, r=8, p=9, solver="randomized", sketch=2, oversample=6)
     assert _taken(trace) == ([15], 0)
     assert _eig_distance(fast.A, np.linalg.eigvals(exact.A)) < 5e-3
     # r = p is allowed (the output space as rich as Z)
-    same = dmdc(X, U, r=8, p=8, solver="randomized")
+    same = dmdc(X, U, r=8, p=8, **rnd)
     assert _taken(trace) == ([32], 0) and (same.r, same.p) == (8, 8)
     ref = dmdc(X, U, r=8, p=8)
     _taken(trace)
     assert _eig_distance(same.A, np.linalg.eigvals(ref.A)) < 1e-4
-    # the energy ranks are not known in advance: 6 columns (the margin), doubled until they fit
-    auto = dmdc(X, U, energy=0.9, solver="randomized", sketch=2, oversample=6)
+    # the energy ranks are not known in advance: sketch columns, doubled until they fit
+    auto = dmdc(X, U, energy=0.9, solver="randomized", sketch=8, oversample=6)
     widths, calls = _taken(trace)
     assert calls == 0 and len(widths) >= 2
-    assert widths == [6 * 2**i for i in range(len(widths))]
+    assert widths == [8 * 2**i for i in range(len(widths))]
     assert max(auto.p, auto.r) + 6 <= widths[-1]
     # any one of p, r, energy selects the sketch (exactly rank-8 data: the default ranks, all
     # numerically nonzero modes, are 8 for X' and 9 for Z)
     X0, U0, _, _ = latent_system(n=2000, k=300, noise=0.0, seed=8)
     for kw in (dict(p=9), dict(r=8), dict(energy=0.99)):
-        model = dmdc(X0, U0, solver="randomized", **kw)
+        model = dmdc(X0, U0, **rnd, **kw)
         assert _taken(trace) == ([32], 0), kw
         ref = dmdc(X0, U0, **kw)
         _taken(trace)
@@ -247,9 +249,9 @@ def test_the_solver_and_the_ranks_choose_the_path_and_the_width(trace):
         np.testing.assert_allclose(model.sv_x, ref.sv_x, rtol=1e-7)
     # k / 2 columns still sketch; past them the exact path runs
     X, U, _, _ = latent_system(n=500, k=64, noise=1e-3, seed=9)
-    dmdc(X, U, r=2, p=3, solver="randomized")
+    dmdc(X, U, r=2, p=3, **rnd)
     assert _taken(trace) == ([32], 0)
-    dmdc(X[:, :-1], U[:, :-1], r=2, p=3, solver="randomized")
+    dmdc(X[:, :-1], U[:, :-1], r=2, p=3, **rnd)
     assert _taken(trace) == ([], 2)
 
 
