@@ -140,12 +140,16 @@ def dmdc(X: np.ndarray, U: np.ndarray, p: int | None = None, r: int | None = Non
     m = U.shape[0]
     # Gram matrices of the snapshots: everything below is k x k work.  Consecutive snapshots
     # share all but one column, so one (k+1) x (k+1) product gives all three blocks.
-    if consecutive:
-        G = S.T @ S
-        GX, GXn, GXXn = G[:-1, :-1], G[1:, 1:], G[:-1, 1:]
-    else:
-        GX, GXn, GXXn = X.T @ X, Xn.T @ Xn, X.T @ Xn
-    GZ = GX + U.T @ U
+    with np.errstate(over="ignore", invalid="ignore"):  # finite data can overflow here: said below
+        if consecutive:
+            G = S.T @ S
+            GX, GXn, GXXn = G[:-1, :-1], G[1:, 1:], G[:-1, 1:]
+        else:
+            GX, GXn, GXXn = X.T @ X, Xn.T @ Xn, X.T @ Xn
+        GZ = GX + U.T @ U
+    if not (np.all(np.isfinite(GZ)) and np.all(np.isfinite(GXn)) and np.all(np.isfinite(GXXn))):
+        raise DataError("the snapshots overflow double precision (their products are not finite); "
+                        "rescale them")
     sz, Vz = _top_eig(GZ)
     sx, Vx = _top_eig(GXn)
     if sz[0] <= 0 or sx[0] <= 0:

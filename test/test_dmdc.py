@@ -319,3 +319,18 @@ def test_energy_ranks_when_z_needs_more_modes_than_the_regressors():
     r = int(np.argmax(np.cumsum(sx**2) / np.sum(sx**2) >= 0.5 - 1e-12)) + 1
     p = int(np.argmax(np.cumsum(sz**2) / np.sum(sz**2) >= 0.5 - 1e-12)) + 1
     assert p < r + 3 and (model.r, model.p) == (r, r + 3)
+
+
+@pytest.mark.parametrize("solver", ["gram", "randomized"])
+@pytest.mark.parametrize("consecutive", [True, False])
+def test_finite_snapshots_whose_products_overflow_get_a_data_error(solver, consecutive):
+    # 1e160 is finite, but its squares are not: the Gram matrices overflow.  The user gets the
+    # reason, not a ZeroDivisionError from the eigen-solver or a model of infs.
+    rng = np.random.default_rng(0)
+    X = 1e160 * rng.standard_normal((50, 41))
+    U = rng.standard_normal((2, 40))
+    kw = {} if consecutive else {"Xnext": X[:, 1:]}
+    Xs = X if consecutive else X[:, :-1]
+    with np.errstate(all="raise"):  # and no numpy floating-point warning on the way
+        with pytest.raises(DataError, match="overflow double precision"):
+            dmdc(Xs, U, r=3, p=5, solver=solver, **kw)
