@@ -16,7 +16,7 @@ for the kept modes; the Gram matrix squares the condition number, so singular va
 (Halko, Martinsson & Tropp 2011, Alg. 4.4: a Gaussian sketch of ``l = rank + oversample``
 columns and ``power_iters`` subspace iterations) when the kept ranks are small: ``O(n k l)``
 work and ``O(n l)`` extra memory.  The ranks the energy threshold needs are not known in
-advance, so the sketch starts at ``sketch`` columns and doubles until the captured energy of
+advance, so the sketch starts at ``max(sketch, oversample)`` columns and doubles until the captured energy of
 its leading singular values passes the threshold (the total, ``||Z||_F^2``, is exact); past
 ``k / 2`` columns the exact path is cheaper and is taken instead.
 """
