@@ -321,16 +321,25 @@ def test_energy_ranks_when_z_needs_more_modes_than_the_regressors():
     assert p < r + 3 and (model.r, model.p) == (r, r + 3)
 
 
+OVERFLOW = ("the snapshots overflow double precision (their products are not finite); rescale them")
+
+
 @pytest.mark.parametrize("solver", ["gram", "randomized"])
-@pytest.mark.parametrize("consecutive", [True, False])
-def test_finite_snapshots_whose_products_overflow_get_a_data_error(solver, consecutive):
+@pytest.mark.parametrize("layout", ["consecutive", "separate", "only_next"])
+def test_finite_snapshots_whose_products_overflow_get_a_data_error(solver, layout):
     # 1e160 is finite, but its squares are not: the Gram matrices overflow.  The user gets the
-    # reason, not a ZeroDivisionError from the eigen-solver or a model of infs.
+    # reason, not a ZeroDivisionError from the eigen-solver or a model of infs.  "only_next":
+    # X and U are ordinary and only X' is huge, so only X'^T X' overflows (X^T X' stays finite).
     rng = np.random.default_rng(0)
     X = 1e160 * rng.standard_normal((50, 41))
     U = rng.standard_normal((2, 40))
-    kw = {} if consecutive else {"Xnext": X[:, 1:]}
-    Xs = X if consecutive else X[:, :-1]
+    if layout == "consecutive":
+        args, kw = (X, U), {}
+    elif layout == "separate":
+        args, kw = (X[:, :-1], U), {"Xnext": X[:, 1:]}
+    else:
+        args, kw = (X[:, :-1] / 1e160, U), {"Xnext": X[:, 1:]}
     with np.errstate(all="raise"):  # and no numpy floating-point warning on the way
-        with pytest.raises(DataError, match="overflow double precision"):
-            dmdc(Xs, U, r=3, p=5, solver=solver, **kw)
+        with pytest.raises(DataError) as err:
+            dmdc(*args, r=3, p=5, solver=solver, **kw)
+    assert str(err.value) == OVERFLOW
