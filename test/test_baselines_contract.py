@@ -588,3 +588,127 @@ def test_random_markov_holds_with_p_hold_and_steps_up_or_down_with_equal_odds():
     n = steps.size
     for value, prob in ((0.0, p), (1.0, (1 - p) / 2), (-1.0, (1 - p) / 2)):
         assert abs(np.mean(steps == value) - prob) < 4 * np.sqrt(prob * (1 - prob) / n), value
+
+
+# -- multisine, full mutation run: arguments, harmonics and band, phases, amplitude, deadline ------
+_SHORT_H = ("H=4 gives only 1 harmonics of 1/T below the Nyquist frequency, fewer than m=2 inputs: "
+            "distinct frequencies per input are impossible; lengthen H (need H >= 5)")
+
+
+def _ms(**kw):
+    base = dict(dt=0.1, amplitude=1.0, f_min=0.1, f_max=2.0, **GOOD)
+    base.update(kw)
+    return orthogonal_multisine(**base)
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(dt=0.0), "dt must be > 0, got 0.0"),
+    (dict(dt=-0.1), "dt must be > 0, got -0.1"),
+    (dict(amplitude=[1.0, -0.5]), "amplitude must be >= 0, got [1.0, -0.5]"),
+    (dict(f_min=0.0, f_max=-0.1), "f_max must be >= 0, got -0.1"),
+    (dict(n_components=0), "n_components must be >= 1, got 0"),
+    (dict(phase_iters=-1), "phase_iters must be >= 0, got -1"),
+    (dict(n_starts=0), "n_starts must be >= 1, got 0"),
+    (dict(phases="best"), "phases must be 'optimized', 'schroeder' or 'random', got 'best'"),
+    (dict(amplitude=[1.0, np.inf], u_min=[-1.0, -np.inf], u_max=[1.0, np.inf]),
+     "amplitude must be finite where the box [u_min, u_max] is unbounded"),
+    (dict(H=4), _SHORT_H),
+])
+def test_multisine_rejects_each_bad_argument_by_name(kw, message):
+    with pytest.raises(ValueError) as err:
+        _ms(**kw)
+    assert str(err.value) == message
+
+
+def test_multisine_horizon_of_two_m_plus_one_is_long_enough():
+    # H = 5: harmonics 1 and 2 lie below H/2 = 2.5, one for each of m = 2 inputs.
+    r = _ms(H=5, f_min=0.0, f_max=10.0)
+    assert [g.tolist() for g in r.harmonics] == [[1], [2]]
+
+
+def test_multisine_widening_warning_says_what_and_points_at_the_caller():
+    # H = 20, dt = 0.1: T = 2 s, 1/T = 0.5 Hz, Nyquist 5 Hz (harmonic 10); a band at 8 Hz holds no
+    # harmonic below Nyquist, so m = 3 takes the three highest ones, 7, 8 and 9 (3.5 to 4.5 Hz).
+    with pytest.warns(RuntimeWarning) as rec:
+        r = orthogonal_multisine(**_multisine_kw(H=20, m=3, amplitude=np.ones(3), f_min=8.0, f_max=8.0,
+                                                 delta_max=np.ones(3), u_prev=np.zeros(3), u_min=-np.ones(3),
+                                                 u_max=np.ones(3), phase_iters=0))
+    assert len(rec) == 1
+    assert str(rec[0].message) == (
+        "orthogonal_multisine: band [8.0, 8.0] Hz holds fewer than m=3 harmonics of 1/T = 0.5 Hz "
+        "(T = 2 s, Nyquist 5 Hz); widened to [3.5, 4.5] Hz (harmonics [7, 8, 9])")
+    assert rec[0].filename == __file__
+    assert r.widened is True and r.band == (3.5, 4.5)
+
+
+@pytest.mark.parametrize("m, f, want", [
+    (2, 1.0, [1, 2]),               # band = harmonic 2: the one below it first
+    (3, 0.5, [1, 2, 3]),            # band = harmonic 1: nothing below, so upwards
+    (9, 0.5, list(range(1, 10))),   # ... up to harmonic 9, the last below H/2 = 10
+    (2, 0.75, [1, 2]),              # band between harmonics 1 and 2: the nearest below, then above
+])
+def test_multisine_widens_downwards_first_then_upwards(m, f, want):
+    """H = 20, dt = 0.1 (harmonics of 0.5 Hz, 1..9 below Nyquist); hand-worked expectations."""
+    with pytest.warns(RuntimeWarning, match="widened"):
+        r = orthogonal_multisine(H=20, dt=0.1, m=m, amplitude=1.0, f_min=f, f_max=f, delta_max=10.0,
+                                 u_prev=np.zeros(m), u_min=-1.0, u_max=1.0, seed=0, phase_iters=0)
+    assert sorted(int(k) for g in r.harmonics for k in g) == want
+    assert r.widened is True
+
+
+def _spectrum_harmonics(x):
+    """Harmonic indices k < H/2 where the numpy FFT of x has energy (independent of the code)."""
+    X = np.fft.fft(x)
+    mag = np.abs(X[: (x.size + 1) // 2])
+    return np.flatnonzero(mag > 1e-9 * mag.max()), X
+
+
+def test_multisine_band_that_holds_m_harmonics_is_not_widened():
+    # T = 2 s: [0.5, 1.0] Hz holds exactly harmonics 1 and 2, one per input: no warning, not widened.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = orthogonal_multisine(H=20, dt=0.1, m=2, amplitude=1.0, f_min=0.5, f_max=1.0, delta_max=10.0,
+                                 u_prev=np.zeros(2), u_min=-1.0, u_max=1.0, seed=0, phase_iters=0)
+    assert r.widened is False
+    assert [g.tolist() for g in r.harmonics] == [[1], [2]]
+
+
+@pytest.mark.parametrize("n_components, want", [
+    (None, [list(range(8, 21, 2)), list(range(9, 21, 2))]),
+    # 13 candidates 8..20 thinned to 4 spread evenly from end to end: indices 0, 4, 8, 12
+    (2, [[8, 16], [12, 20]]),
+])
+def test_multisine_band_edges_are_inclusive_and_thinning_spans_the_band(n_components, want):
+    """H = 80, dt = 0.1: T = 8 s, harmonics of 0.125 Hz; [1.0, 2.5] Hz is harmonics 8..20, both
+    edges exactly on a harmonic and so included.  The numpy FFT of each input has energy at
+    exactly the reported harmonics."""
+    r = orthogonal_multisine(H=80, dt=0.1, m=2, amplitude=1.0, f_min=1.0, f_max=2.5, delta_max=10.0,
+                             u_prev=np.zeros(2), u_min=-1.0, u_max=1.0, seed=0, phase_iters=0,
+                             n_components=n_components)
+    assert [g.tolist() for g in r.harmonics] == want
+    assert r.band == (1.0, 2.5)
+    for j in range(2):
+        np.testing.assert_allclose(r.frequencies[j], np.array(want[j]) / 8.0, rtol=1e-15)
+        ks, _ = _spectrum_harmonics(r.u[:, j] - r.center[j])
+        assert ks.tolist() == want[j]
+
+
+def test_multisine_schroeder_phases_are_reported_after_the_shift_and_match_the_spectrum():
+    """phases="schroeder": phase_i = -pi i (i - 1) / M before the shift (Schroeder, i = 1..M); the
+    reported phases are those of s(t + shift), so phase_i - 2 pi k_i shift / H is Schroeder's; and
+    u - center = a * sum cos(2 pi k t / H + phase) with a > 0, so the numpy FFT of u at k has that
+    phase and one magnitude for all k (flat spectrum)."""
+    H = 40
+    r = orthogonal_multisine(**_multisine_kw(phases="schroeder", delta_max=np.full(2, 10.0)))
+    assert r.shift.dtype.kind == "i" and r.shift.shape == (2,)
+    np.testing.assert_array_equal(r.ramp_deviation, 0.0)
+    for j in range(2):
+        k = r.harmonics[j]
+        M = k.size
+        i = np.arange(1, M + 1)
+        before = np.angle(np.exp(1j * (r.phases[j] - 2 * np.pi * k * r.shift[j] / H)))
+        np.testing.assert_allclose(np.exp(1j * before), np.exp(-1j * np.pi * i * (i - 1) / M), atol=1e-12)
+        ks, X = _spectrum_harmonics(r.u[:, j] - r.center[j])
+        assert ks.tolist() == k.tolist()
+        np.testing.assert_allclose(X[k] / np.abs(X[k]), np.exp(1j * r.phases[j]), atol=1e-9)
+        np.testing.assert_allclose(np.abs(X[k]), np.abs(X[k]).mean(), rtol=1e-9)
