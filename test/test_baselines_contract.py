@@ -557,8 +557,9 @@ def test_multisine_deadline_passing_inside_a_stage_stops_that_stage(monkeypatch)
 def test_multisine_random_starts_are_uniform_phases(monkeypatch):
     """The n_starts - 1 random starts are seeded uniform phases on [0, 2 pi) (like
     phases="random"), whatever the number of harmonics M per input (here M = 2, so a range tied
-    to M would show).  200 draws per input: the mean is pi within 5 standard errors
-    (2 pi / sqrt(12 * 200) = 0.128 each) and both halves of the circle get about half."""
+    to M would show).  1000 draws per input: the mean is pi within 5 standard errors
+    (2 pi / sqrt(12 * 1000) = 0.057 each), both halves of the circle get about half, and each
+    quarter gets 1/4 within 5 standard errors (sqrt(1000 * 3 / 16) = 13.7)."""
     seen = []
     real = baselines._optimise_phases
 
@@ -567,13 +568,15 @@ def test_multisine_random_starts_are_uniform_phases(monkeypatch):
         return real(theta, starts, *a, **k)
 
     monkeypatch.setattr(baselines, "_optimise_phases", spy)
-    r = orthogonal_multisine(**_multisine_kw(f_max=1.0, n_starts=101, phase_iters=0))
+    r = orthogonal_multisine(**_multisine_kw(f_max=1.0, n_starts=501, phase_iters=0))
     assert [h.size for h in r.harmonics] == [2, 2]
     for draws in seen:
         x = draws.ravel()
-        assert x.size == 200 and x.min() >= 0.0 and x.max() < 2 * np.pi
+        assert x.size == 1000 and x.min() >= 0.0 and x.max() < 2 * np.pi
         assert abs(x.mean() - np.pi) < 5 * 2 * np.pi / np.sqrt(12 * x.size)
         assert abs(np.mean(x > np.pi) - 0.5) < 5 * np.sqrt(0.25 / x.size)
+        counts = np.histogram(x, bins=4, range=(0.0, 2 * np.pi))[0]
+        assert np.all(np.abs(counts - 250) < 5 * np.sqrt(1000 * 3 / 16)), counts
 
 
 # -- random Markov: the documented step distribution at a non-default p_hold ----------------------
@@ -626,7 +629,7 @@ def test_multisine_horizon_of_two_m_plus_one_is_long_enough():
     assert [g.tolist() for g in r.harmonics] == [[1], [2]]
 
 
-def test_multisine_widening_warning_says_what_and_points_at_the_caller():
+def test_multisine_widening_warning_says_what_it_did():
     # H = 20, dt = 0.1: T = 2 s, 1/T = 0.5 Hz, Nyquist 5 Hz (harmonic 10); a band at 8 Hz holds no
     # harmonic below Nyquist, so m = 3 takes the three highest ones, 7, 8 and 9 (3.5 to 4.5 Hz).
     with pytest.warns(RuntimeWarning) as rec:
@@ -637,7 +640,7 @@ def test_multisine_widening_warning_says_what_and_points_at_the_caller():
     assert str(rec[0].message) == (
         "orthogonal_multisine: band [8.0, 8.0] Hz holds fewer than m=3 harmonics of 1/T = 0.5 Hz "
         "(T = 2 s, Nyquist 5 Hz); widened to [3.5, 4.5] Hz (harmonics [7, 8, 9])")
-    assert rec[0].filename == __file__
+    # Which frame it names (stacklevel) is not asserted: mutmut's trampoline adds a frame.
     assert r.widened is True and r.band == (3.5, 4.5)
 
 
@@ -712,3 +715,221 @@ def test_multisine_schroeder_phases_are_reported_after_the_shift_and_match_the_s
         assert ks.tolist() == k.tolist()
         np.testing.assert_allclose(X[k] / np.abs(X[k]), np.exp(1j * r.phases[j]), atol=1e-9)
         np.testing.assert_allclose(np.abs(X[k]), np.abs(X[k]).mean(), rtol=1e-9)
+
+
+def test_multisine_single_sine_reaches_the_amplitude():
+    # One harmonic (T = 4 s, band = 0.25 Hz = harmonic 1): a unit cosine's samples peak at <= 1,
+    # and the designed peak |u - center| is still the amplitude, 0.7.
+    r = orthogonal_multisine(H=40, dt=0.1, m=1, amplitude=0.7, f_min=0.25, f_max=0.25, delta_max=10.0,
+                             u_prev=[0.0], u_min=-1.0, u_max=1.0, seed=0)
+    assert r.harmonics[0].tolist() == [1]
+    assert np.abs(r.u).max() == pytest.approx(0.7, rel=1e-12)
+    np.testing.assert_allclose(r.amplitude, [0.7], rtol=1e-12)
+
+
+def test_multisine_infinite_amplitude_fills_a_finite_box():
+    # amplitude inf is allowed where the box is finite: the peak is the distance to the nearer bound.
+    r = orthogonal_multisine(**_multisine_kw(amplitude=[np.inf, 0.5], u_min=[-1.0, -2.0], u_max=[0.8, 2.0],
+                                             delta_max=np.full(2, 10.0), phase_iters=0))
+    np.testing.assert_allclose(r.amplitude, [0.8, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(np.abs(r.u).max(axis=0), [0.8, 0.5], rtol=1e-12)
+
+
+@pytest.mark.parametrize("lo, hi", [(-3.0, -1.0), (1.0, 3.0)])
+def test_multisine_about_the_midpoint_of_a_box_excluding_zero(lo, hi):
+    # centre -2 (or 2), half-width 1: the peak |u - center| is min(amplitude 5, 1) = 1.
+    r = orthogonal_multisine(**_multisine_kw(amplitude=[5.0, 5.0], u_min=[lo, -1.0], u_max=[hi, 1.0],
+                                             u_prev=[0.5 * (lo + hi), 0.0], delta_max=np.full(2, 10.0),
+                                             phase_iters=0))
+    assert r.center[0] == 0.5 * (lo + hi)
+    assert r.amplitude[0] == pytest.approx(1.0, rel=1e-12)
+    assert np.abs(r.u[:, 0] - r.center[0]).max() == pytest.approx(1.0, rel=1e-12)
+
+
+def test_multisine_far_start_warning_names_orthogonal_multisine():
+    with pytest.warns(RuntimeWarning) as rec:
+        orthogonal_multisine(**_multisine_kw(u_prev=[3.0, 0.0], delta_max=[0.5, 0.5], phase_iters=0))
+    assert str(rec[0].message).startswith(
+        "orthogonal_multisine: u_prev is farther than delta_max outside [u_min, u_max] for inputs [0] (gap [2.0])")
+
+
+def test_multisine_ramp_deviation_is_per_input():
+    """Input 0 starts at u_prev = 0.9, farther than delta_max = 0.3 from the signal's start (next to
+    a zero crossing, so within one step of 0); input 1 at 0. The same design from u_prev = 0 is the
+    designed signal itself, so ramp_deviation is max |u - that| per input: > 0, then 0."""
+    kw = _multisine_kw(delta_max=np.full(2, 0.3), phase_iters=0)
+    far = orthogonal_multisine(**{**kw, "u_prev": np.array([0.9, 0.0])})
+    near = orthogonal_multisine(**kw)
+    np.testing.assert_array_equal(near.ramp_deviation, [0.0, 0.0])
+    assert far.ramp_deviation.shape == (2,)
+    np.testing.assert_allclose(far.ramp_deviation, np.abs(far.u - near.u).max(axis=0), rtol=0, atol=1e-15)
+    assert far.ramp_deviation[0] > 0.5 and far.ramp_deviation[1] == 0.0
+
+
+def _unshifted(r, j, H):
+    return np.mod(r.phases[j] - 2 * np.pi * r.harmonics[j] * r.shift[j] / H, 2 * np.pi)
+
+
+def test_multisine_random_phases_are_independent_uniform_draws():
+    """phases="random": seeded uniform phases on [0, 2 pi), one per harmonic.  M = 3 harmonics
+    (fewer than 2 pi, so a range tied to M would show), 400 seeds: the three phases of a design
+    differ, and each quarter of the circle gets 1/4 of the 1200 draws within 5 standard errors
+    (sqrt(1200 * 3 / 16) = 15)."""
+    draws = []
+    for seed in range(400):
+        r = orthogonal_multisine(H=40, dt=0.1, m=1, amplitude=1.0, f_min=0.25, f_max=0.75, delta_max=10.0,
+                                 u_prev=[0.0], u_min=-1.0, u_max=1.0, seed=seed, phases="random")
+        phi = _unshifted(r, 0, 40)
+        assert phi.size == 3 and np.min(np.abs(np.diff(np.sort(phi)))) > 1e-9
+        draws.append(phi)
+    x = np.concatenate(draws)
+    counts = np.histogram(x, bins=4, range=(0.0, 2 * np.pi))[0]
+    assert np.all(np.abs(counts - 300) < 5 * 15), counts
+
+
+def test_multisine_with_no_iterations_keeps_the_best_start_by_peak_factor(monkeypatch):
+    """phase_iters=0 with 6 starts: no optimisation, but the best of the starts by the true peak
+    factor is kept.  Seed 0, M = 3: a random start beats Schroeder's on each input (by less than
+    one unit of peak-to-peak).  The RPF of a sum of M unit cosines at distinct harmonics is
+    ptp / (2 sqrt 2 sqrt(M / 2)) = ptp / (2 sqrt M) (Parseval), recomputed from the starts."""
+    seen = []
+    real = baselines._optimise_phases
+
+    def spy(theta, starts, *a, **k):
+        seen.append([np.ptp(np.cos(theta + s).sum(axis=1)) for s in starts])
+        return real(theta, starts, *a, **k)
+
+    monkeypatch.setattr(baselines, "_optimise_phases", spy)
+    r = orthogonal_multisine(**_multisine_kw(f_max=1.5, n_starts=6, phase_iters=0, seed=0,
+                                             delta_max=np.full(2, 10.0)))
+    assert [h.size for h in r.harmonics] == [3, 3]
+    for j, ptps in enumerate(seen):
+        assert np.argmin(ptps) != 0 and ptps[0] - min(ptps) < 1.0  # the case is what it should be
+        assert r.rpf[j] == pytest.approx(min(ptps) / (2 * np.sqrt(3)), rel=1e-12)
+
+
+def test_multisine_default_is_four_starts(monkeypatch):
+    counts = []
+    real = baselines._optimise_phases
+    monkeypatch.setattr(baselines, "_optimise_phases", lambda theta, starts, *a, **k: counts.append(len(starts)) or
+                        real(theta, starts, *a, **k))
+    orthogonal_multisine(**_multisine_kw(phase_iters=0))
+    assert counts == [4, 4]
+
+
+class _Clock:
+    """perf_counter reads the given values in turn, then the last one for ever."""
+
+    def __init__(self, *readings):
+        self.readings = list(readings)
+
+    def perf_counter(self):
+        return self.readings.pop(0) if len(self.readings) > 1 else self.readings[0]
+
+
+def test_multisine_deadline_reached_exactly_stops_before_any_stage(monkeypatch):
+    """A clock reading exactly the deadline has reached it ("stop there"): no stage runs, and the
+    first start, Schroeder's, is what is returned for both inputs."""
+    monkeypatch.setattr(baselines, "time", _Clock(1.0))
+    r = orthogonal_multisine(**_multisine_kw(deadline=1.0))
+    monkeypatch.undo()
+    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    for a, b in zip(r.phases, schroeder.phases):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_multisine_deadline_reached_exactly_inside_a_stage_stops_it(monkeypatch):
+    """The clock reads 0 when the first stage starts and exactly the deadline from then on: the
+    stage stops after its first iteration, as a stage limited to one iteration does (whose own
+    first iteration ends the run the same way), and not after 100."""
+    def run(**kw):
+        monkeypatch.setattr(baselines, "time", _Clock(0.0, 1.0))
+        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
+
+    stopped = run(phase_iters=100)
+    one = run(phase_iters=1)
+    monkeypatch.undo()
+    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    np.testing.assert_array_equal(stopped.phases[0], one.phases[0])
+    assert np.max(np.abs(np.angle(np.exp(1j * (stopped.phases[0] - schroeder.phases[0]))))) > 1e-3
+
+
+def _lse(a):
+    mx = a.max()
+    return mx + np.log(np.exp(a - mx).sum())
+
+
+def test_multisine_surrogate_is_soft_max_plus_soft_min_at_the_documented_sharpness(monkeypatch):
+    """Each L-BFGS-B stage minimises f(phi) = LSE(beta s) / beta + LSE(-beta s) / beta, s the unit
+    signal, with beta = p / sqrt(M / 2) for p = 4, 16, 64 in turn, and the gradient it hands the
+    optimiser is that f's (central finite differences, h = 1e-6)."""
+    calls = []
+    real = baselines.optimize
+
+    class Spy:
+        @staticmethod
+        def minimize(fun, x0, args=(), **kw):
+            calls.append((fun, np.array(x0, dtype=float), args))
+            return real.minimize(fun, x0, args=args, **kw)
+
+    monkeypatch.setattr(baselines, "optimize", Spy)
+    r = orthogonal_multisine(**_multisine_kw(m=1, amplitude=[1.0], delta_max=[10.0], u_prev=[0.0], u_min=[-1.0],
+                                             u_max=[1.0], f_max=1.5, n_starts=1, phase_iters=2))
+    k = r.harmonics[0]
+    M = k.size
+    theta = 2 * np.pi * np.outer(np.arange(40), k) / 40
+    assert [c[2] for c in calls] == [(p / np.sqrt(M / 2),) for p in (4.0, 16.0, 64.0)]
+    rng = np.random.default_rng(5)
+    for fun, _, (beta,) in calls:
+        for phi in rng.uniform(0, 2 * np.pi, (3, M)):
+            s = np.cos(theta + phi).sum(axis=1)
+            f, g = fun(phi, beta)
+            assert f == pytest.approx((_lse(beta * s) + _lse(-beta * s)) / beta, rel=1e-12)
+            fd = [(fun(phi + e, beta)[0] - fun(phi - e, beta)[0]) / 2e-6 for e in 1e-6 * np.eye(M)]
+            np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7)
+
+
+def test_multisine_optimiser_is_three_lbfgsb_stages_of_at_most_phase_iters_iterations():
+    """Reproduce the documented optimiser independently for one input, one start (Schroeder's) and
+    phase_iters = 3: scipy's L-BFGS-B with maxiter 3 on the soft-max surrogate at beta = p / rms,
+    p = 4, 16, 64, each stage from the last, the best iterate by true peak-to-peak kept; the
+    reported phases are those shifted by the reported shift."""
+    from scipy import optimize
+
+    H = 40
+    r = orthogonal_multisine(**_multisine_kw(m=1, amplitude=[1.0], delta_max=[10.0], u_prev=[0.0], u_min=[-1.0],
+                                             u_max=[1.0], f_max=1.5, n_starts=1, phase_iters=3))
+    k = r.harmonics[0]
+    M = k.size
+    theta = 2 * np.pi * np.outer(np.arange(H), k) / H
+
+    def fg(phi, beta):
+        s = np.cos(theta + phi).sum(axis=1)
+        wp = np.exp(beta * s - _lse(beta * s))
+        wm = np.exp(-beta * s - _lse(-beta * s))
+        return (_lse(beta * s) + _lse(-beta * s)) / beta, (wp - wm) @ -np.sin(theta + phi)
+
+    def ptp(phi):
+        return np.ptp(np.cos(theta + phi).sum(axis=1))
+
+    i = np.arange(1, M + 1)
+    phi = np.mod(-np.pi * i * (i - 1) / M, 2 * np.pi)
+    best, best_v = phi, ptp(phi)
+    for p in (4.0, 16.0, 64.0):
+        res = optimize.minimize(fg, phi, args=(p / np.sqrt(M / 2),), jac=True, method="L-BFGS-B",
+                                options={"maxiter": 3})
+        assert res.nit <= 3
+        phi = res.x
+        if ptp(phi) < best_v:
+            best, best_v = phi.copy(), ptp(phi)
+    want = best + 2 * np.pi * k * r.shift[0] / H
+    np.testing.assert_allclose(np.exp(1j * r.phases[0]), np.exp(1j * want), atol=1e-7)
+
+
+def test_zero_crossing_shift_picks_a_sample_next_to_a_sign_change():
+    """Hand-worked: in [3, 1, 3, -3] (circular) the signs change entering index 3 and index 0, so the
+    candidates are 0, 2, 3 (|s| = 3 each; the first wins); index 1 is nearer 0 but is no crossing.
+    With no sign change at all, the sample nearest 0."""
+    assert baselines._zero_crossing_shift(np.array([3.0, 1.0, 3.0, -3.0])) == 0
+    assert baselines._zero_crossing_shift(np.array([2.0, -0.5, 1.0, 3.0])) == 1
+    assert baselines._zero_crossing_shift(np.array([1.0, 2.0, 0.5])) == 2
