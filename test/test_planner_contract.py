@@ -1,0 +1,368 @@
+"""Contracts of plan_inputs (design/planner.py) and DesignProblem (design/problem.py) that a
+mutation-testing sample found unchecked: bad input gets a clear error, text numbers plan like
+numbers, the invalid-input hold stays safe, and each planner starts and reports as promised.
+
+Expected values are worked by hand on small systems (x_{t+1} = 0.5 x_t + u_t) or computed
+independently of the code under test."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from test_design_contract import A1, B1, scalar_problem, two_state_fit
+
+from input_design_ros.design import ccp, planner
+from input_design_ros.design.planner import FEASIBLE_TOL, PlanSettings, build_problem, plan_inputs
+from input_design_ros.design.problem import DesignProblem, DesignSpec, LinearConstraints
+from input_design_ros.identification import Scaling, SufficientStats
+
+
+def scalar_spec(H=2, **kw):
+    base = dict(horizon=H, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1))
+    return DesignSpec(**{**base, **kw})
+
+
+def make(A=A1, B=B1, sigma2=0.01, W=None, x0=(0.0,), u_prev=(0.0,), **spec_kw):
+    W = np.eye(2) if W is None else W
+    return DesignProblem(A, B, sigma2, W, np.asarray(x0), np.asarray(u_prev), scalar_spec(**spec_kw))
+
+
+def fit_with_inputs(m, seed=0, k=30):
+    """A fit with m inputs (only its size matters where it is used: invalid data)."""
+    rng = np.random.default_rng(seed)
+    X, U = rng.standard_normal((2, k + 1)), rng.standard_normal((m, k))
+    stats = SufficientStats.from_data(X, U)
+    return stats.fit(), stats
+
+
+# -- LinearConstraints.violation -------------------------------------------------------------
+
+def test_violation_counts_inputs_outside_the_box_on_either_side():
+    # Box [-1, 1], slew limit 2 from 0: 1.5 then held keeps every slew row, so only the box
+    # can report it: 0.5 above u_max; -1.25 is 0.25 below u_min.
+    p = scalar_problem()
+    assert p.constraints.violation(np.full(3, 1.5)) == pytest.approx(0.5)
+    assert p.constraints.violation(np.full(3, -1.25)) == pytest.approx(0.25)
+    assert p.constraints.violation(np.array([1.0, 1.0, 1.0])) == 0.0
+
+
+# -- DesignProblem: inputs and validation ----------------------------------------------------
+
+def test_design_problem_takes_text_numbers_like_the_numbers():
+    # Values read from a text config ("1", "0.5") convert like np.asarray(..., float).
+    spec_kw = dict(trim_return=(0,), trim_return_tol=np.zeros(1))
+    text = DesignProblem(A1, B1, 0.01, np.eye(2), ["1"], ["0.5"], scalar_spec(x_target=["0.25"], **spec_kw))
+    num = DesignProblem(A1, B1, 0.01, np.eye(2), np.ones(1), np.full(1, 0.5), scalar_spec(x_target=np.full(1, 0.25), **spec_kw))
+    v = np.array([0.5, -0.25])
+    # x1 = 0.5 * 1 + 0.5 = 1, x2 = 0.5 * 1 - 0.25 = 0.25: the trim target exactly.
+    np.testing.assert_array_equal(text.states(v)[:, 0], [1.0, 1.0, 0.25])
+    np.testing.assert_array_equal(text.constraints.b_ub, num.constraints.b_ub)
+    assert text.constraints.violation(v) == 0.0
+
+
+def _bad(**kw):
+    args = dict(A=A1, B=B1, sigma2=0.01, W=np.eye(2), x0=(0.0,), u_prev=(0.0,))
+    spec = {k: kw.pop(k) for k in list(kw) if k not in args}
+    args.update(kw)
+    return lambda: make(**args, **spec)
+
+
+@pytest.mark.parametrize("build, message", [
+    (_bad(sigma2=0.0), r"^sigma2 must be positive and finite, got 0\.0$"),
+    (_bad(u_prev=(0.0, 1.0)), r"^u_prev has 2 values, expected 1$"),
+    (_bad(delta_max=np.ones(2)), r"^delta_max has 2 values, expected 1$"),
+    (_bad(A=np.array([[np.nan]])), r"^A contains NaN/inf$"),
+    (_bad(B=np.array([[np.inf]])), r"^B contains NaN/inf$"),
+    (_bad(W=np.diag([1.0, np.nan])), r"^W_past contains NaN/inf$"),
+    (_bad(x_min=np.array([np.nan])), r"^x_min must hold 1 numbers \(\+-inf for no bound\), got \[nan\]$"),
+    (_bad(x_max=np.array([1.0, 2.0])), r"^x_max must hold 1 numbers \(\+-inf for no bound\), got \[1\. 2\.\]$"),
+    (_bad(beta=-1.0), r"^beta must be finite and >= 0, got -1\.0$"),
+    (_bad(beta=np.inf), r"^beta must be finite and >= 0, got inf$"),
+    (_bad(delta_max=np.array([-0.5])), r"^delta_max must be >= 0 \(0 holds the input\), got \[-0\.5\]$"),
+])
+def test_bad_problem_data_is_named_with_the_value_and_what_is_wrong(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+
+
+def test_the_data_columns_are_each_step_s_state_and_input_whatever_the_plan_s_shape():
+    # x0 = 2, u = 1, -1, 0.5: x = 2, 0.5*2 + 1 = 2, 0.5*2 - 1 = 0 (x3 = 0.5 is not a column).
+    p = make(H=3, x0=(2.0,), delta_max=np.full(1, 2.0))
+    expected = np.array([[2.0, 2.0, 0.0], [1.0, -1.0, 0.5]])
+    v = np.array([1.0, -1.0, 0.5])
+    for shape in ((3,), (3, 1), (1, 3)):
+        np.testing.assert_allclose(p.z_new(v.reshape(shape)), expected)
+    W = np.eye(2) + expected @ expected.T
+    assert p.objective(v.reshape(3, 1)) == pytest.approx(0.01 * np.trace(np.linalg.inv(W)))
+
+
+# -- build_problem: data-unit settings in normalised coordinates ------------------------------
+
+def test_build_problem_normalises_every_setting_by_the_scaling():
+    fit, stats, X, U = two_state_fit()
+    sc = Scaling(np.array([1.0, -2.0]), np.array([2.0, 4.0]), np.array([0.5]), np.array([0.25]))
+    s = PlanSettings(horizon_steps=3, u_min=np.array([-1.0]), u_max=np.array([1.5]), delta_max=np.array([0.5]),
+                     dt=0.1, u_trim=np.array([0.75]), x_min=np.array([-9.0, -10.0]), x_max=np.array([9.0, 10.0]),
+                     x_trim=np.array([3.0, 2.0]), trim_return=(1,), trim_return_tol=np.array([0.8]), beta=0.0)
+    p = build_problem(fit, stats.ZZ, sc, np.array([2.0, 0.0]), np.array([0.5]), s)
+    spec = p.spec
+    np.testing.assert_allclose(spec.u_min, [(-1.0 - 0.5) / 0.25])
+    np.testing.assert_allclose(spec.u_max, [(1.5 - 0.5) / 0.25])
+    np.testing.assert_allclose(spec.delta_max, [0.5 / 0.25])
+    np.testing.assert_allclose(spec.x_min, [(-9.0 - 1.0) / 2.0, (-10.0 + 2.0) / 4.0])
+    np.testing.assert_allclose(spec.x_max, [(9.0 - 1.0) / 2.0, (10.0 + 2.0) / 4.0])
+    np.testing.assert_allclose(spec.x_target, [(3.0 - 1.0) / 2.0, (2.0 + 2.0) / 4.0])
+    np.testing.assert_allclose(spec.trim_return_tol, [0.8 / 4.0])
+    np.testing.assert_allclose(spec.u_target, [(0.75 - 0.5) / 0.25])
+    np.testing.assert_allclose(p.x0, [(2.0 - 1.0) / 2.0, (0.0 + 2.0) / 4.0])
+    np.testing.assert_allclose(p.u_prev, [0.0])
+
+
+def test_a_trim_return_ends_at_the_trim_state_not_at_zero():
+    fit, stats, X, U = two_state_fit()
+    s = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
+                     x_trim=np.array([0.3, 0.0]), trim_return=(0,), trim_return_tol=0.0)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.zeros(2), np.zeros(1), s)
+    assert plan.feasible and plan.status in ccp.USABLE
+    x = np.zeros(2)  # the fit's own model, stepped independently
+    for u in plan.u:
+        x = fit.A @ x + fit.B @ u
+    assert x[0] == pytest.approx(0.3, abs=1e-6)
+    assert plan.x[-1, 0] == pytest.approx(0.3, abs=1e-6)
+
+
+# -- text settings ----------------------------------------------------------------------------
+
+TEXT = dict(u_min=["-1"], u_max=["1"], delta_max=["0.5"], u_trim=["0.2"], x_min=["-5", "-5"],
+            x_max=["5", "5"], x_trim=["0", "0"])
+
+
+def _numbers(d):
+    return {k: np.array([float(s) for s in v]) for k, v in d.items()}
+
+
+@pytest.mark.parametrize("method", ["lp", "prbs", "random", "multisine"])
+def test_settings_given_as_text_plan_exactly_like_the_numbers(method):
+    fit, stats, X, U = two_state_fit()
+    base = dict(horizon_steps=5, dt=0.1, u_bounds_relative=True)
+    text, num = PlanSettings(**base, **TEXT), PlanSettings(**base, **_numbers(TEXT))
+    a = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], text)
+    b = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], num)
+    assert a.status == b.status != "invalid"
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert np.all(a.u >= 0.2 - 1 - 1e-12) and np.all(a.u <= 0.2 + 1 + 1e-12)
+
+
+def test_invalid_data_with_text_settings_hold_like_the_numbers():
+    fit, stats, X, U = two_state_fit()
+    base = dict(horizon_steps=4, dt=0.1, u_bounds_relative=True)
+    x0 = ["nan", "0"]
+    a = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), x0, ["2"], PlanSettings(**base, **TEXT))
+    b = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), np.array([np.nan, 0.0]), np.array([2.0]),
+                    PlanSettings(**base, **_numbers(TEXT)))
+    assert a.status == b.status == "invalid"
+    # 2 -> the box [-0.8, 1.2] at 0.5 a step: 1.5, 1.2, 1.2, 1.2
+    np.testing.assert_allclose(a.u[:, 0], [1.5, 1.2, 1.2, 1.2])
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.x.dtype == float
+
+
+# -- the invalid-input safe hold ----------------------------------------------------------------
+
+def _invalid(m, settings, u_prev, x0=None):
+    fit, stats = fit_with_inputs(m)
+    x0 = np.array([np.nan, 0.0]) if x0 is None else x0  # unusable data: no model-based plan
+    return plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, m), x0, u_prev, settings)
+
+
+def _assert_safe(plan, u_prev, delta, lo=None, hi=None):
+    assert plan.status == "invalid" and not plan.feasible and plan.message
+    assert np.all(np.isfinite(plan.u))
+    steps = np.abs(np.diff(np.vstack([np.reshape(u_prev, (1, -1)), plan.u]), axis=0))
+    assert np.all(steps <= np.asarray(delta) + 1e-12)
+    if lo is not None:
+        assert np.all(plan.u[-1] >= lo) and np.all(plan.u[-1] <= hi)
+
+
+def test_a_scalar_box_holds_every_input_inside_it():
+    s = PlanSettings(horizon_steps=4, u_min=np.array([1.0]), u_max=np.array([3.0]), delta_max=np.array([0.5]), dt=0.1)
+    plan = _invalid(2, s, np.array([5.0, 0.0]))
+    _assert_safe(plan, [5.0, 0.0], 0.5, 1.0, 3.0)
+    np.testing.assert_allclose(plan.u, [[4.5, 0.5], [4.0, 1.0], [3.5, 1.0], [3.0, 1.0]])
+
+
+def test_a_box_of_the_wrong_size_still_gets_a_safe_hold_of_the_last_input():
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0, 1.0]), u_max=np.array([3.0, 3.0]),
+                     delta_max=np.array([0.5]), dt=0.1)
+    plan = _invalid(3, s, np.array([5.0, 2.0, 0.0]))
+    _assert_safe(plan, [5.0, 2.0, 0.0], 0.5)
+    np.testing.assert_array_equal(plan.u, np.tile([5.0, 2.0, 0.0], (3, 1)))
+
+
+def test_column_vectors_hold_like_flat_ones():
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0, -1.0]), u_max=np.array([3.0, 1.0]),
+                     delta_max=np.array([0.5, 0.25]), dt=0.1)
+    flat = _invalid(2, s, np.array([5.0, 2.0]))
+    col = _invalid(2, dataclasses.replace(s, delta_max=np.array([[0.5], [0.25]])), np.array([[5.0], [2.0]]))
+    np.testing.assert_allclose(flat.u, [[4.5, 1.75], [4.0, 1.5], [3.5, 1.25]])
+    np.testing.assert_array_equal(col.u, flat.u)
+    assert col.status == "invalid"
+
+
+def test_missing_values_hold_safely():
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([3.0]), delta_max=np.array([0.5]), dt=0.1)
+    # No last input: the box centre; no slew limit: into the box at once; no x0: NaN states.
+    np.testing.assert_array_equal(_invalid(1, s, [None]).u, np.full((3, 1), 2.0))
+    no_delta = _invalid(1, dataclasses.replace(s, delta_max=[None]), np.array([5.0]), x0=np.zeros(2))
+    assert no_delta.status == "invalid" and "delta_max" in no_delta.message
+    np.testing.assert_array_equal(no_delta.u, np.full((3, 1), 3.0))
+    plan = _invalid(1, s, np.array([2.0]), x0=[None, 1.0])
+    assert plan.x.dtype == float and plan.x.shape == (4, 2)
+    assert np.all(np.isnan(plan.x[:, 0])) and np.all(plan.x[:, 1] == 1.0)
+
+
+def test_an_unbounded_box_without_a_last_input_holds_zero():
+    s = PlanSettings(horizon_steps=3, u_min=np.array([-np.inf]), u_max=np.array([np.inf]),
+                     delta_max=np.array([0.5]), dt=0.1)
+    np.testing.assert_array_equal(_invalid(1, s, np.array([np.nan])).u, np.zeros((3, 1)))
+
+
+def test_a_half_open_box_without_a_last_input_holds_a_finite_input():
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([np.inf]),
+                     delta_max=np.array([0.5]), dt=0.1, )
+    plan = _invalid(1, s, np.array([np.nan]))
+    assert plan.status == "invalid"
+    assert np.all(np.isfinite(plan.u))
+
+
+def test_the_invalid_plan_has_an_empty_history_like_any_plan_without_iterates():
+    s = PlanSettings(horizon_steps=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    plan = _invalid(1, s, np.zeros(1))
+    assert plan.history == [] and plan.iterations == 0
+    assert json.loads(json.dumps(plan.to_dict(), default=str))["history"] == []
+
+
+# -- starts, warm starts and the solver each method uses --------------------------------------
+
+def small_settings(**kw):
+    return PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.full(1, 0.5),
+                        dt=0.1, **kw)
+
+
+def test_a_warm_start_is_used_and_the_plan_is_no_worse_than_it():
+    fit, stats, X, U = two_state_fit()
+    s = small_settings(starts=(), ccp_max_iters=2)
+    # Frank-Wolfe never leaves its best start for a worse plan; the warm start is within the
+    # box and the slew limit from u_prev = 0.2, so it is a start.
+    warm = np.array([[0.5, 1.0, 0.5, 0.0, -0.5, -1.0]]).T
+    u_prev = np.array([0.2])
+    plan = plan_inputs("fw", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], u_prev, s, warm_start=warm)
+    assert plan.status in ccp.USABLE and "warm start" not in plan.message
+    problem = build_problem(fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], u_prev, s)
+    assert problem.constraints.violation(warm.reshape(-1)) == 0.0
+    assert plan.objective <= problem.objective(warm.reshape(-1)) + 1e-12
+
+
+@pytest.mark.parametrize("sdp_init, first, n_starts", [("sinusoid", "sdp", 0), ("best", "sdp", 2), ("fw", "fw", 2)])
+def test_the_reference_sdp_starts_from_the_sinusoid_alone_and_the_others_from_the_starts(
+        sdp_init, first, n_starts, monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    calls = []
+    real = planner.plan_ccp
+
+    def spy(problem, method, init=None, *a, **k):
+        calls.append((method, list(init or [])))
+        return real(problem, method, init, *a, **k)
+
+    monkeypatch.setattr(planner, "plan_ccp", spy)
+    s = small_settings(sdp_init=sdp_init, ccp_max_iters=1)
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], s)
+    assert plan.method == "sdp" and plan.status in ccp.USABLE
+    assert calls[0][0] == first and len(calls[0][1]) == n_starts
+
+
+def test_an_sdp_whose_frank_wolfe_start_runs_out_of_time_is_still_the_sdp(monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    real = planner.plan_ccp
+
+    def fw_out_of_time(problem, method, *a, **k):
+        res = real(problem, method, *a, **k)
+        if method == "fw":
+            res.status = ccp.DEADLINE
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", fw_out_of_time)
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert plan.method == "sdp" and plan.status == ccp.DEADLINE
+
+
+def test_every_planner_reports_its_own_name():
+    fit, stats, X, U = two_state_fit()
+    for method in planner.PLANNERS:
+        plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                           small_settings(ccp_max_iters=1))
+        assert plan.method == method
+
+
+@pytest.mark.parametrize("lp_ok", [True, False])
+def test_auto_starts_frank_wolfe_from_the_lp_plan_only_when_the_lp_worked(lp_ok, monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    real, fw_starts = planner.plan_ccp, []
+
+    def spy(problem, method, init=None, *a, **k):
+        res = real(problem, method, init, *a, **k)
+        if method == "lp" and not lp_ok:
+            res.status = "solver_error"
+        if method == "fw":
+            fw_starts.append([np.asarray(c) for c in init])
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", spy)
+    plan = plan_inputs("auto", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(ccp_max_iters=1))
+    assert plan.method == "auto"
+    (starts,) = fw_starts
+    assert len(starts) == 2 + lp_ok
+    assert all(c.shape == (6,) for c in starts)
+
+
+# -- finalising: the feasibility tolerance, baselines' bookkeeping ----------------------------
+
+@pytest.mark.parametrize("violation, feasible", [(FEASIBLE_TOL, True), (np.nextafter(FEASIBLE_TOL, 1.0), False)])
+def test_a_plan_is_feasible_up_to_and_including_the_tolerance(violation, feasible, monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    monkeypatch.setattr(planner, "_solve", lambda method, problem, *a: ccp.fallback(problem, method, "optimal", "", 0.0))
+    monkeypatch.setattr(LinearConstraints, "violation", lambda self, v: float(violation))
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert plan.feasible is feasible
+
+
+@pytest.mark.parametrize("method", planner.BASELINES)
+def test_a_baseline_runs_no_iterations_and_its_history_is_its_objective(method):
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert plan.iterations == 0 and plan.history == [plan.objective]
+    assert np.isfinite(plan.objective)
+
+
+def test_the_fallback_keeps_a_relative_box_about_the_trim():
+    # State bounds narrower than the margin: no plan can be built, the fallback holds 5.5,
+    # which is inside the box 5 +- 1 (a box taken as relative twice would be 10 +- 1).
+    fit, stats, X, U = two_state_fit()
+    s = small_settings(u_trim=np.array([5.0]), u_bounds_relative=True, x_min=np.array([-1e-3, -10.0]),
+                       x_max=np.array([1e-3, 10.0]))
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.zeros(2), np.array([5.5]), s)
+    assert plan.status == "infeasible" and not plan.feasible
+    np.testing.assert_array_equal(plan.u, np.full((6, 1), 5.5))
+
+
+def test_a_validity_model_without_a_predictor_says_the_plan_is_unscaled():
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(validity_model="quadratic", ccp_max_iters=1), sigma2_model=None)
+    assert plan.amplitude == 1.0
+    assert plan.message.endswith("validity_model: no sigma^2 predictor yet (too few samples or statistics "
+                                 "not kept); the plan is unscaled")
