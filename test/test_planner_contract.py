@@ -310,23 +310,26 @@ def test_every_planner_reports_its_own_name():
 @pytest.mark.parametrize("lp_ok", [True, False])
 def test_auto_starts_frank_wolfe_from_the_lp_plan_only_when_the_lp_worked(lp_ok, monkeypatch):
     fit, stats, X, U = two_state_fit()
-    real, fw_starts = planner.plan_ccp, []
+    real, lp_plans, fw_starts = planner.plan_ccp, [], []
 
     def spy(problem, method, init=None, *a, **k):
         res = real(problem, method, init, *a, **k)
-        if method == "lp" and not lp_ok:
-            res.status = "solver_error"
+        if method == "lp":
+            if not lp_ok:  # a failed LP's plan is no start (its u is the hold, or worse)
+                res.status = "solver_error"
+            lp_plans.append(res.u.copy())
         if method == "fw":
-            fw_starts.append([np.asarray(c) for c in init])
+            fw_starts.append([np.reshape(c, -1) for c in init])
         return res
 
     monkeypatch.setattr(planner, "plan_ccp", spy)
     plan = plan_inputs("auto", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
                        small_settings(ccp_max_iters=1))
     assert plan.method == "auto"
-    (starts,) = fw_starts
-    assert len(starts) == 2 + lp_ok
-    assert all(c.shape == (6,) for c in starts)
+    (starts,), (lp_u,) = fw_starts, lp_plans
+    assert len(starts) == 2 + lp_ok  # the two baseline starts, then the LP plan if it worked
+    if lp_ok:
+        np.testing.assert_array_equal(starts[-1], lp_u.reshape(-1))
 
 
 # -- finalising: the feasibility tolerance, baselines' bookkeeping ----------------------------
