@@ -230,12 +230,20 @@ def test_an_unbounded_box_without_a_last_input_holds_zero():
     np.testing.assert_array_equal(_invalid(1, s, np.array([np.nan])).u, np.zeros((3, 1)))
 
 
-def test_a_half_open_box_without_a_last_input_holds_a_finite_input():
-    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([np.inf]),
-                     delta_max=np.array([0.5]), dt=0.1, )
+@pytest.mark.parametrize("lo, hi, sign", [(1.0, np.inf, 1.0), (-np.inf, -1.0, -1.0)])
+def test_a_half_open_box_keeps_its_finite_end(lo, hi, sign):
+    # An infinite u_max (or u_min) is unusable settings, so the plan is 'invalid'; its hold
+    # still keeps the finite end |u| >= 1: without a last input it holds that end, from 0 it
+    # ramps out to it at the slew limit 0.5 (found by this test: it held 0, outside the box).
+    s = PlanSettings(horizon_steps=3, u_min=np.array([lo]), u_max=np.array([hi]),
+                     delta_max=np.array([0.5]), dt=0.1)
     plan = _invalid(1, s, np.array([np.nan]))
-    assert plan.status == "invalid"
-    assert np.all(np.isfinite(plan.u))
+    _assert_safe(plan, plan.u[0], 0.5)
+    np.testing.assert_array_equal(plan.u[:, 0], np.full(3, sign))
+    plan = _invalid(1, s, np.zeros(1), x0=np.zeros(2))
+    _assert_safe(plan, np.zeros(1), 0.5)
+    assert ("u_max" if sign > 0 else "u_min") in plan.message
+    np.testing.assert_array_equal(plan.u[:, 0], sign * np.array([0.5, 1.0, 1.0]))
 
 
 def test_the_invalid_plan_has_an_empty_history_like_any_plan_without_iterates():

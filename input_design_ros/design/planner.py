@@ -205,8 +205,9 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
 
 def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
     """The safe plan when the data or settings are unusable (NaN/inf, wrong sizes): per input,
-    the last input moved into the box at the slew limit; where the last input is not a finite
-    number of the right size, the box centre; where the box is not finite either, 0.  x holds
+    the last input moved into the box at the slew limit (the side of it that is finite, where only
+    one is; held where the box is inverted); where the last input is not a finite number of the
+    right size, the box centre (its finite end, where only one is; 0 where neither is).  x holds
     x0 for every step (no model to predict with), objective is NaN: status ``invalid`` says so."""
     H = max(int(settings.horizon_steps), 0)
     lo, hi = (np.broadcast_to(np.asarray(b, float).reshape(-1), (m,)).copy()
@@ -215,10 +216,15 @@ def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
     delta = np.broadcast_to(delta, (m,)).copy() if delta.size in (1, m) else np.full(m, np.nan)
     prev = np.asarray(u_prev, float).reshape(-1)
     prev = prev if prev.size == m else np.full(m, np.nan)
-    centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    # A bound that is not a finite number bounds nothing; a box with only one finite end (a
+    # u_max of inf is unusable settings too) still keeps that end.
+    lo_ok, hi_ok = np.isfinite(lo), np.isfinite(hi)
+    floor, ceiling = np.where(lo_ok, lo, -np.inf), np.where(hi_ok, hi, np.inf)
+    with np.errstate(invalid="ignore"):  # -inf + inf where neither end is finite: not selected
+        centre = np.select([lo_ok & hi_ok, lo_ok, hi_ok], [0.5 * (floor + ceiling), floor, ceiling], 0.0)
     start = np.where(np.isfinite(prev), prev, centre)
-    box_ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
-    target = np.where(box_ok, np.clip(start, np.where(box_ok, lo, 0), np.where(box_ok, hi, 0)), start)
+    inverted = floor > ceiling
+    target = np.where(inverted, start, np.clip(start, floor, ceiling))
     step = np.where(np.isfinite(delta) & (delta >= 0) & np.isfinite(prev), delta, np.inf)
     u = ramp_to(start, target, step, H) if H else np.zeros((0, m))
     x0 = np.asarray(x0, float).reshape(-1)
