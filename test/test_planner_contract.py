@@ -53,7 +53,8 @@ def test_design_problem_takes_text_numbers_like_the_numbers():
     # Values read from a text config ("1", "0.5") convert like np.asarray(..., float).
     spec_kw = dict(trim_return=(0,), trim_return_tol=np.zeros(1))
     text = DesignProblem(A1, B1, 0.01, np.eye(2), ["1"], ["0.5"], scalar_spec(x_target=["0.25"], **spec_kw))
-    num = DesignProblem(A1, B1, 0.01, np.eye(2), np.ones(1), np.full(1, 0.5), scalar_spec(x_target=np.full(1, 0.25), **spec_kw))
+    num = DesignProblem(A1, B1, 0.01, np.eye(2), np.ones(1), np.full(1, 0.5),
+                        scalar_spec(x_target=np.full(1, 0.25), **spec_kw))
     v = np.array([0.5, -0.25])
     # x1 = 0.5 * 1 + 0.5 = 1, x2 = 0.5 * 1 - 0.25 = 0.25: the trim target exactly.
     np.testing.assert_array_equal(text.states(v)[:, 0], [1.0, 1.0, 0.25])
@@ -345,7 +346,8 @@ def test_auto_starts_frank_wolfe_from_the_lp_plan_only_when_the_lp_worked(lp_ok,
 @pytest.mark.parametrize("violation, feasible", [(FEASIBLE_TOL, True), (np.nextafter(FEASIBLE_TOL, 1.0), False)])
 def test_a_plan_is_feasible_up_to_and_including_the_tolerance(violation, feasible, monkeypatch):
     fit, stats, X, U = two_state_fit()
-    monkeypatch.setattr(planner, "_solve", lambda method, problem, *a: ccp.fallback(problem, method, "optimal", "", 0.0))
+    # The solver replaced by the hold, the violation by the value under test: only the final check is left.
+    monkeypatch.setattr(planner, "_solve", lambda method, problem, *a: ccp.fallback(problem, method, "optimal", "", 0))
     monkeypatch.setattr(LinearConstraints, "violation", lambda self, v: float(violation))
     plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
     assert plan.feasible is feasible
