@@ -155,7 +155,8 @@ class TraceInverseIPM:
               deadline: float | None = None) -> tuple[str, np.ndarray | None]:
         """Minimise with ``W_hat(v) = C + L v`` (C d x d, L d x d x nv) from v0 (nv,).
 
-        Returns (status, v); v is None unless status is ``optimal``.  ``deadline`` is a
+        Returns (status, v); v is None unless status is ``optimal``, or ``deadline`` with an
+        improving iterate that meets the active rows.  ``deadline`` is a
         ``time.perf_counter()`` value: past it the solve stops with status ``deadline``."""
         Lt = np.ascontiguousarray(np.moveaxis(L, 2, 0))  # (nv, d, d)
         v = np.asarray(v0, float).copy()
@@ -167,6 +168,8 @@ class TraceInverseIPM:
             if v_new is None:
                 return status, None
             v = self.onto_equalities(v_new)
+            if status == DEADLINE:  # out of time mid-solve: not a solution, whatever rows it meets
+                return DEADLINE, v
             cut = self.cons.violated(v, np.flatnonzero(~self.active), tol=1e-7)
             if cut.size == 0:
                 return OPTIMAL, v
