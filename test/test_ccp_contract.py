@@ -1,0 +1,447 @@
+"""Promises of design/ccp.py, design/solvers.py and design/trinv.py that the ds13 mutation
+sample found unguarded.
+
+Each test checks a documented behaviour against a hand-worked system or an independent
+computation (numpy recomputation of the objective, tr W_hat, log det), never against the
+planner's own output; deadlines and solver failures are reached by replacing the clock or the
+solver with monkeypatch, never by timing.
+"""
+
+import types
+
+import numpy as np
+import pytest
+from test_design_contract import scalar_problem
+from test_design_solver import design_problem, linearisation_points, tr_inv, true_objective
+from threadpoolctl import ThreadpoolController
+
+from input_design_ros.design import ccp, solvers, trinv
+from input_design_ros.design.ccp import (DEADLINE, INFEASIBLE, MAX_ITERS, USABLE, LazyLP, SDPStep,
+                                         feasible_start, frank_wolfe, plan_ccp, sinusoid_start)
+from input_design_ros.design.problem import DesignProblem, DesignSpec, InfeasibleDesign, LinearConstraints
+from input_design_ros.design.solvers import LinearProgram, SchurSDP, one_blas_thread
+from input_design_ros.design.trinv import TraceInverseIPM, _pairs
+
+
+def _box(nv, lo, hi, A_ub=None, b_ub=None, A_eq=None, b_eq=None):
+    return LinearConstraints(A_ub=np.zeros((0, nv)) if A_ub is None else np.asarray(A_ub, float),
+                             b_ub=np.zeros(0) if b_ub is None else np.asarray(b_ub, float),
+                             A_eq=np.zeros((0, nv)) if A_eq is None else np.asarray(A_eq, float),
+                             b_eq=np.zeros(0) if b_eq is None else np.asarray(b_eq, float),
+                             lb=np.full(nv, float(lo)), ub=np.full(nv, float(hi)))
+
+
+def _diag_L(scale, nv):
+    """L with W_hat = C + diag(scale * v) (d = nv)."""
+    L = np.zeros((nv, nv, nv))
+    for i in range(nv):
+        L[i, i, i] = scale
+    return L
+
+
+class Clock:
+    """A perf_counter that advances by one per call."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def perf_counter(self):
+        self.now += 1.0
+        return self.now
+
+
+def _record_lp(monkeypatch):
+    """Wrap LinearProgram.solve: record (cost, deadline, status, v) of every call."""
+    calls = []
+    orig = LinearProgram.solve
+
+    def solve(self, cost, deadline=None):
+        st, v = orig(self, cost, deadline)
+        calls.append((np.array(cost, float), deadline, st, None if v is None else v.copy()))
+        return st, v
+
+    monkeypatch.setattr(LinearProgram, "solve", solve)
+    return calls
+
+
+# -- solvers.py ------------------------------------------------------------------------------
+
+def test_one_blas_thread_puts_blas_on_one_thread_even_when_more_are_allowed():
+    ctl = ThreadpoolController()
+    with ctl.limit(limits=2, user_api="blas"):
+        outside = [i["num_threads"] for i in ctl.info() if i["user_api"] == "blas"]
+        assert outside and max(outside) == 2  # the check below can tell one thread from two
+        with one_blas_thread():
+            assert [i["num_threads"] for i in ThreadpoolController().info() if i["user_api"] == "blas"] \
+                == [1] * len(outside)
+
+
+def test_highs_is_kept_single_threaded():
+    lp = LinearProgram(scalar_problem().constraints)
+    assert lp._h.getOptionValue("threads")[1] == 1
+
+
+def test_an_integer_cost_vector_is_the_same_cost_as_floats():
+    # min sum(c_t u_t) over the scalar box |u| <= 1 (slew 2 never binds): u_t = -sign(c_t).
+    cons = scalar_problem(H=3).constraints
+    cost = np.array([1, -2, 3])
+    st, v = LinearProgram(cons).solve(cost)
+    assert st == "optimal"
+    np.testing.assert_allclose(v, -np.sign(cost), atol=1e-9)
+
+
+def test_cut_rounds_that_never_end_are_named_by_every_solver(monkeypatch):
+    # A constraint set that reports a violated lazy row after every solve: each solver stops
+    # after its MAX_CUT_ROUNDS and says why, with no plan.
+    problem = scalar_problem(H=3)
+    cons = problem.constraints
+    cons = LinearConstraints(cons.A_ub, cons.b_ub, cons.A_eq, cons.b_eq, cons.lb, cons.ub,
+                             lazy=np.ones(cons.b_ub.size, bool))
+    monkeypatch.setattr(cons, "violated", lambda v, rows, tol=1e-9: np.array([0]))
+    v0 = np.zeros(problem.nv)
+    C, L = problem.lmi_affine(problem.z_new(v0 + 0.5))
+    assert LinearProgram(cons).solve(np.ones(problem.nv)) == ("cut rounds exhausted", None)
+    assert SchurSDP(problem, cons).solve(C, L) == ("cut rounds exhausted", None)
+    assert TraceInverseIPM(cons).solve(C, L, v0 + 0.5) == ("cut rounds exhausted", None)
+
+
+# -- trinv.py --------------------------------------------------------------------------------
+
+def test_pairs_pairs_duplicated_rows_and_gives_the_same_pairs_every_time():
+    # Two copies of a and two of -a: both copies of a find a partner (the second one sits
+    # next to the first in the sorted keys).  The pairing is deterministic.
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=5)
+    rest = rng.normal(size=(30, 5))
+    A = np.vstack([a, a, -a, -a] + [r for row in rest for r in (row, -row)])
+    i, j = _pairs(A, np.zeros(A.shape[0]))
+    assert i.size == 2 + 30
+    assert np.unique(np.concatenate([i, j])).size == A.shape[0]  # every row in one pair
+    for p, q in zip(i, j):
+        np.testing.assert_array_equal(A[q], -A[p])
+    for _ in range(3):
+        i2, j2 = _pairs(A, np.zeros(A.shape[0]))
+        np.testing.assert_array_equal(i2, i)
+        np.testing.assert_array_equal(j2, j)
+
+
+def test_a_single_entry_row_next_to_an_empty_row_builds_and_solves():
+    # The only inequality entries: one row with a single entry, then an empty row (a trim
+    # return on a state no input moves); the input is pinned, so there are no box rows.
+    pin = np.array([0.3])
+    cons = LinearConstraints(A_ub=np.array([[1.0], [0.0]]), b_ub=np.array([1.0, 1.0]),
+                             A_eq=np.zeros((0, 1)), b_eq=np.zeros(0), lb=pin.copy(), ub=pin.copy())
+    status, v = TraceInverseIPM(cons).solve(np.eye(1), np.ones((1, 1, 1)), np.zeros(1))
+    assert status == "optimal"
+    np.testing.assert_allclose(v, pin, atol=1e-12)
+
+
+def test_a_zero_width_pair_is_an_equality_and_not_also_two_inequalities():
+    # v1 + v2 <= 0.5 and -(v1 + v2) <= -0.5: no interior, so it must leave G for A_eq.  With
+    # W_hat = diag(1 + v1, 1 + v2) the optimum on v1 + v2 = 0.5 is v = (0.25, 0.25).
+    cons = _box(2, -0.9, 0.9, A_ub=[[1.0, 1.0], [-1.0, -1.0]], b_ub=[0.5, -0.5])
+    ipm = TraceInverseIPM(cons)
+    status, v = ipm.solve(np.eye(2), _diag_L(1.0, 2), np.array([0.25, 0.25]))
+    assert status == "optimal"
+    np.testing.assert_allclose(v, [0.25, 0.25], atol=1e-6)
+    G = ipm.G.toarray()
+    assert G.shape[0] == 4  # the box rows only
+    assert not np.any(np.abs(G @ np.ones(2)) == 2.0)
+    np.testing.assert_allclose(np.abs(ipm.A_eq @ np.ones(2)), [2.0])
+
+
+def test_an_interior_optimum_is_found_to_the_solver_tolerance():
+    # W_hat = diag(1 + v, 1 - v): tr W_hat^-1 = 2 / (1 - v^2), minimal at v = 0 (value 2),
+    # strictly inside |v| <= 0.9: the gradient 4v / (1 - v^2)^2 must vanish there.
+    L = np.zeros((2, 2, 1))
+    L[0, 0, 0], L[1, 1, 0] = 1.0, -1.0
+    cons = _box(1, -0.9, 0.9)
+    for v0 in (0.5, -0.7, 0.85):
+        status, v = TraceInverseIPM(cons).solve(np.eye(2), L, np.array([v0]))
+        assert status == "optimal"
+        assert abs(v[0]) < 1e-6
+        assert tr_inv(np.eye(2), L, v) == pytest.approx(2.0, rel=1e-10)
+
+
+def test_ipm_counts_every_iteration_of_every_cut_round_and_traces_each_step():
+    problem, settings, _ = design_problem(13, H=10, tight=1.3)
+    v = linearisation_points(problem, settings, count=1)[0]
+    C, L = problem.lmi_affine(problem.z_new(v))
+    ipm = TraceInverseIPM(problem.constraints)
+    assert ipm.iterations == 0  # nothing solved yet
+    ipm.trace = []
+    rounds = []
+    inner = ipm._ipm
+
+    def counted(*args):
+        rounds.append(len(ipm.trace))
+        return inner(*args)
+
+    ipm._ipm = counted
+    status, v_new = ipm.solve(C, L, v)
+    assert status == "optimal"
+    # Each round's last iteration returns before its step (so it has no trace entry).
+    assert ipm.iterations == len(ipm.trace) + len(rounds) > len(rounds)
+    for k, start in enumerate(rounds):
+        assert ipm.trace[start][0] == pytest.approx(1.0, rel=1e-12)  # f is relative to the start
+    for f, r_d, r_p, mu, alpha, sigma in ipm.trace:
+        assert f > 0 and r_d >= 0 and r_p >= 0 and mu > 0 and 0 < alpha <= 1 and sigma >= 0
+    # the step lowers tr W_hat^-1 (independent inverse)
+    assert tr_inv(C, L, v_new) < tr_inv(C, L, v)
+
+
+def _deadline_runs(monkeypatch, cons, C, L, v0, ks=range(2, 9)):
+    """Stop the IPM at its k-th deadline check for each k: [(k, status, v)]."""
+    out = []
+    for k in ks:
+        clock = Clock()
+        monkeypatch.setattr(trinv, "time", types.SimpleNamespace(perf_counter=clock.perf_counter))
+        out.append((k,) + TraceInverseIPM(cons).solve(C, L, v0, deadline=k - 0.5))
+    return out
+
+
+def test_a_deadline_iterate_off_the_equality_rows_is_not_returned(monkeypatch):
+    # Start off v1 + v2 = 1 (inside the box): the early iterates meet the box but not the
+    # equality; an iterate returned at the deadline must meet both.
+    cons = _box(2, -0.4, 2.0, A_eq=[[1.0, 1.0]], b_eq=[1.0])
+    runs = _deadline_runs(monkeypatch, cons, 0.5 * np.eye(2), _diag_L(1.0, 2), np.zeros(2))
+    for k, status, v in runs:
+        assert status in (DEADLINE, "optimal")  # optimal: converged before the k-th check
+        if v is not None:
+            assert abs(v.sum() - 1.0) <= 2e-9
+            assert np.all(v >= -0.4 - 1e-9) and np.all(v <= 2.0 + 1e-9)
+    assert any(st == DEADLINE and v is None for _, st, v in runs)
+
+
+def test_a_deadline_iterate_that_meets_large_rows_to_their_relative_tolerance_is_returned(monkeypatch):
+    # v1 + v2 = 1e6 with W_hat = 1e-6 diag(v): the iterates keep the equality to rounding
+    # (~1e-10 at this size, far inside FEAS_TOL * (1 + 1e6)); each improving one is returned,
+    # as a deadline iterate, not as a solution.
+    cons = _box(2, 1.0, 2e6, A_eq=[[1.0, 1.0]], b_eq=[1e6])
+    runs = _deadline_runs(monkeypatch, cons, np.zeros((2, 2)), _diag_L(1e-6, 2), np.array([2e5, 8e5]))
+    for k, status, v in runs:
+        assert status == DEADLINE
+        assert v is not None
+        assert abs(v.sum() - 1e6) <= 1e-9 * (1 + 1e6)
+        assert tr_inv(np.zeros((2, 2)), _diag_L(1e-6, 2), v) < tr_inv(np.zeros((2, 2)), _diag_L(1e-6, 2),
+                                                                      np.array([2e5, 8e5]))
+
+
+# -- ccp.py: starts and fallbacks ---------------------------------------------------------------
+
+def test_feasible_start_prefers_the_earlier_of_two_equally_good_candidates():
+    # x_0 = 0 and u_prev = 0: Zn = E v, so W (and the objective) are the same for v and -v.
+    problem = scalar_problem(H=3)
+    v = np.array([0.7, -0.2, 0.4])
+    assert true_objective(problem, v) == true_objective(problem, -v)
+    for first in (v, -v):
+        status, best = feasible_start(problem, LazyLP(problem.constraints), [first, -first])
+        assert status == "optimal"
+        np.testing.assert_array_equal(best, first)
+
+
+def test_feasible_start_passes_the_deadline_to_its_lp():
+    # No candidate: the start comes from the LP, which must get the (passed) deadline.
+    problem = scalar_problem(H=3)
+    assert feasible_start(problem, LazyLP(problem.constraints), [], deadline=-1.0) == (DEADLINE, None)
+
+
+def test_the_sinusoid_start_draws_a_frequency_for_each_input():
+    # Slew 10 never binds and the box is wide: each input is mid + a sin(w t + phi) exactly,
+    # so u[t+1] + u[t-1] = 2 cos(w) u[t] + const gives each input's own w.
+    m, H = 3, 40
+    spec = DesignSpec(horizon=H, u_min=-np.ones(m), u_max=np.ones(m), delta_max=10 * np.ones(m))
+    p = DesignProblem(0.5 * np.eye(2), np.ones((2, m)), 0.01, np.eye(2 + m), np.zeros(2), np.zeros(m), spec)
+    for seed in range(3):
+        u = sinusoid_start(p, np.random.default_rng(seed)).reshape(H, m)
+        cosw = []
+        for j in range(m):
+            x = u[:, j]
+            M = np.column_stack([x[1:-1], np.ones(H - 2)])
+            coef = np.linalg.lstsq(M, x[2:] + x[:-2], rcond=None)[0]
+            assert np.max(np.abs(M @ coef - x[2:] - x[:-2])) < 1e-9
+            cosw.append(coef[0] / 2)
+        assert np.min(np.abs(np.diff(np.sort(cosw)))) > 1e-6  # three different frequencies
+
+
+def test_a_deadline_before_any_feasible_plan_holds_the_last_input_and_says_so(monkeypatch):
+    # Every candidate breaks the slew limit 0.1 and the deadline has passed: no LP is tried.
+    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=0.1 * np.ones(1))
+    problem = DesignProblem(np.array([[0.5]]), np.array([[1.0]]), 0.01, np.eye(2), np.zeros(1),
+                            np.array([0.05]), spec)
+    monkeypatch.setattr(ccp, "sinusoid_start", lambda problem, rng: np.array([1.0, -1.0, 1.0]))
+    res = plan_ccp(problem, "sdp", deadline=-1.0)
+    assert res.status == DEADLINE
+    assert "the deadline passed before any feasible plan was found" in res.message
+    assert "holding the last input" in res.message
+    np.testing.assert_allclose(res.u.reshape(-1), [0.05, 0.05, 0.05])
+    assert res.iterations == 0 and res.history == []
+
+
+@pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
+def test_a_deadline_before_the_first_iteration_returns_the_start_with_its_objective(method):
+    problem = scalar_problem(H=3)
+    start = np.clip(sinusoid_start(problem, np.random.default_rng(0)), -1, 1)
+    res = plan_ccp(problem, method, deadline=-1.0)
+    assert res.status == DEADLINE and res.iterations == 0
+    np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
+    assert len(res.history) == 1
+    assert res.history[0] == pytest.approx(true_objective(problem, start), rel=1e-12)
+    assert "deadline" in res.message and "start" in res.message
+
+
+def test_an_infeasible_design_found_while_planning_is_a_status_not_an_exception(monkeypatch):
+    problem = scalar_problem(H=3)
+
+    def infeasible(*args, **kw):
+        raise InfeasibleDesign("state 0 cannot be kept")
+
+    monkeypatch.setattr(ccp, "feasible_start", infeasible)
+    for method in ("sdp", "lp", "fw"):
+        res = plan_ccp(problem, method)
+        assert res.status == INFEASIBLE
+        assert res.message == "state 0 cannot be kept"
+        np.testing.assert_allclose(res.u.reshape(-1), problem.hold_plan())
+        assert res.iterations == 0
+
+
+# -- ccp.py: the SDP planner ---------------------------------------------------------------------
+
+def test_sdp_step_defaults_to_the_ipm_and_records_clarabel_by_name():
+    problem, settings, _ = design_problem(1, H=8)
+    v = linearisation_points(problem, settings, count=1)[0]
+    ipm_step, clarabel_step = SDPStep(problem), SDPStep(problem, "clarabel")
+    st1, v1 = ipm_step.solve(v, None)
+    st2, v2 = clarabel_step.solve(v, None)
+    assert (st1, st2) == ("optimal", "optimal")
+    assert ipm_step.used == ["ipm"] and clarabel_step.used == ["clarabel"]
+    C, L = problem.lmi_affine(problem.z_new(v))
+    assert tr_inv(C, L, v1) == pytest.approx(tr_inv(C, L, v2), rel=1e-5)
+
+
+def test_sdp_step_by_clarabel_stops_at_a_passed_deadline():
+    problem, settings, _ = design_problem(1, H=8)
+    v = linearisation_points(problem, settings, count=1)[0]
+    assert SDPStep(problem, "clarabel").solve(v, -1.0) == (DEADLINE, None)
+
+
+def test_an_iterate_at_the_deadline_that_does_not_improve_is_not_taken(monkeypatch):
+    problem = scalar_problem(H=3)
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: (DEADLINE, v.copy()))
+    res = plan_ccp(problem, "sdp")
+    assert res.status == DEADLINE
+    assert len(res.history) == 1
+
+
+def test_the_default_iteration_caps_are_the_documented_ones(monkeypatch):
+    # README: default 10 sdp, 3 lp.  tol < 0 never converges, and an SDP step that returns
+    # its own linearisation point never raises the objective.
+    problem = design_problem(2, H=8)[0]
+    res = plan_ccp(problem, "lp", tol=-1.0)
+    assert (res.status, res.iterations) == (MAX_ITERS, 3)
+    monkeypatch.setattr(ccp.SDPStep, "solve", lambda self, v, deadline: ("optimal", v.copy()))
+    res = plan_ccp(problem, "sdp", tol=-1.0)
+    assert (res.status, res.iterations) == (MAX_ITERS, 10)
+    assert len(res.history) == 11
+
+
+# -- ccp.py: the LP planner ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["lp", "fw"])
+def test_every_lp_solve_gets_the_planners_deadline(monkeypatch, method):
+    calls = _record_lp(monkeypatch)
+    deadline = 1e12  # perf_counter never gets there
+    res = plan_ccp(design_problem(2, H=8)[0], method, deadline=deadline)
+    assert res.ok and calls
+    assert all(d == deadline for _, d, _, _ in calls)
+
+
+def test_an_lp_iterate_that_breaks_its_rows_is_not_taken(monkeypatch):
+    problem = scalar_problem(H=3)
+    monkeypatch.setattr(LinearProgram, "solve", lambda self, cost, deadline=None:
+                        ("optimal", np.full(problem.nv, 5.0)))  # outside the box |u| <= 1
+    res = plan_ccp(problem, "lp")
+    start = np.clip(sinusoid_start(problem, np.random.default_rng(0)), -1, 1)
+    assert res.status in USABLE
+    np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
+
+
+def test_the_lp_planner_stops_exactly_when_tr_w_hat_settles(monkeypatch):
+    # tr W_hat = |Z0 + E v|_F^2 recomputed for each LP iterate: the run ends "optimal" at the
+    # first iterate whose tr W_hat is within tol of the previous one, and not before.
+    for seed in range(4):
+        calls = _record_lp(monkeypatch)
+        problem = design_problem(seed, H=8)[0]
+        tol = 1e-3
+        res = plan_ccp(problem, "lp", max_iters=12, tol=tol)
+        steps = [v for cost, *_, v in calls if np.any(cost)]  # not the zero-cost feasible start
+        trw = [float(np.sum((problem.Z0 + problem.E @ v) ** 2)) for v in steps]
+        settled = [abs(b - a) <= tol * abs(a) for a, b in zip(trw, trw[1:])]
+        assert not any(settled[:-1])
+        assert (res.status == "optimal") == (bool(settled) and settled[-1])
+        assert res.iterations == len(steps)
+        monkeypatch.undo()
+
+
+def test_one_lp_iteration_that_leaves_w_singular_says_so():
+    # Two new columns cannot make a 3 x 3 information matrix from zero invertible.
+    spec = DesignSpec(horizon=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1))
+    p = DesignProblem(np.diag([0.9, 0.5]), np.array([[1.0], [0.5]]), 0.01, np.zeros((3, 3)),
+                      np.zeros(2), np.zeros(1), spec)
+    res = plan_ccp(p, "lp", max_iters=1)
+    assert res.status == MAX_ITERS and res.iterations == 1
+    assert "non-singular" in res.message
+
+
+# -- ccp.py: Frank-Wolfe ---------------------------------------------------------------------------
+
+def _logdet(problem, v):
+    Zn = problem.Z0 + problem.E @ v
+    sign, ld = np.linalg.slogdet(problem.W_past + Zn @ Zn.T)
+    assert sign > 0
+    return ld
+
+
+def _start(problem):
+    return feasible_start(problem, LazyLP(problem.constraints),
+                          [sinusoid_start(problem, np.random.default_rng(0))])[1]
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_d_optimal_frank_wolfe_raises_log_det_w(seed):
+    problem = design_problem(seed, H=8)[0]
+    res = plan_ccp(problem, "dopt")
+    assert res.ok and res.iterations >= 1
+    assert _logdet(problem, res.u.reshape(-1)) > _logdet(problem, _start(problem)) + 1e-3
+
+
+@pytest.mark.parametrize("criterion", ["fw", "dopt"])
+def test_the_frank_wolfe_line_search_is_exact(monkeypatch, criterion):
+    # One step from the start v0 towards the LP vertex s: the step must be the minimiser of
+    # the criterion (recomputed with numpy) over the segment, to the line search's 1e-4.
+    def crit(problem, v):
+        if criterion == "dopt":
+            return -_logdet(problem, v)
+        return true_objective(problem, v)
+
+    for seed in (0, 1, 2):
+        calls = _record_lp(monkeypatch)
+        problem = design_problem(seed, H=8)[0]
+        v0 = _start(problem)
+        res = plan_ccp(problem, criterion, max_iters=1, tol=0.0)
+        s = calls[-1][3]
+        grid = np.linspace(0.0, 1.0, 2001)
+        values = [crit(problem, v0 + g * (s - v0)) for g in grid]
+        f1 = crit(problem, res.u.reshape(-1))
+        assert f1 <= min(values) + 1e-6 * abs(min(values))
+        monkeypatch.undo()
+
+
+def test_frank_wolfe_by_default_minimises_the_trace_and_says_max_iters_at_its_cap():
+    problem = design_problem(0, H=8)[0]
+    v0 = _start(problem)
+    res = frank_wolfe(problem, LazyLP(problem.constraints), v0, 2, 0.0, 0.0)
+    assert res.method == "fw"
+    assert res.status == MAX_ITERS and res.iterations == 2
+    assert res.history[0] == pytest.approx(true_objective(problem, v0), rel=1e-12)
+    assert true_objective(problem, res.u.reshape(-1)) < true_objective(problem, v0)
