@@ -15,9 +15,19 @@ from test_design_contract import scalar_problem
 from test_design_solver import design_problem, linearisation_points, tr_inv, true_objective
 from threadpoolctl import ThreadpoolController
 
-from input_design_ros.design import ccp, solvers, trinv
-from input_design_ros.design.ccp import (DEADLINE, INFEASIBLE, MAX_ITERS, USABLE, LazyLP, SDPStep,
-                                         feasible_start, frank_wolfe, plan_ccp, sinusoid_start)
+from input_design_ros.design import ccp, trinv
+from input_design_ros.design.ccp import (
+    DEADLINE,
+    INFEASIBLE,
+    MAX_ITERS,
+    USABLE,
+    LazyLP,
+    SDPStep,
+    feasible_start,
+    frank_wolfe,
+    plan_ccp,
+    sinusoid_start,
+)
 from input_design_ros.design.problem import DesignProblem, DesignSpec, InfeasibleDesign, LinearConstraints
 from input_design_ros.design.solvers import LinearProgram, SchurSDP, one_blas_thread
 from input_design_ros.design.trinv import TraceInverseIPM, _pairs
@@ -368,10 +378,11 @@ def test_an_lp_iterate_that_breaks_its_rows_is_not_taken(monkeypatch):
 
 def test_the_lp_planner_stops_exactly_when_tr_w_hat_settles(monkeypatch):
     # tr W_hat = |Z0 + E v|_F^2 recomputed for each LP iterate: the run ends "optimal" at the
-    # first iterate whose tr W_hat is within tol of the previous one, and not before.
-    for seed in range(4):
+    # first iterate whose tr W_hat is within tol of the previous one, and not before.  Cases
+    # whose LP iterates keep moving for 3-4 steps (measured), not just repeat at step 2.
+    for seed, kw in [(4, dict(H=8, tight=1.3)), (6, dict(H=8)), (2, dict(H=20))]:
         calls = _record_lp(monkeypatch)
-        problem = design_problem(seed, H=8)[0]
+        problem = design_problem(seed, **kw)[0]
         tol = 1e-3
         res = plan_ccp(problem, "lp", max_iters=12, tol=tol)
         steps = [v for cost, *_, v in calls if np.any(cost)]  # not the zero-cost feasible start
@@ -415,26 +426,53 @@ def test_d_optimal_frank_wolfe_raises_log_det_w(seed):
     assert _logdet(problem, res.u.reshape(-1)) > _logdet(problem, _start(problem)) + 1e-3
 
 
+def _crit(problem, criterion, v):
+    return -_logdet(problem, v) if criterion == "dopt" else true_objective(problem, v)
+
+
 @pytest.mark.parametrize("criterion", ["fw", "dopt"])
 def test_the_frank_wolfe_line_search_is_exact(monkeypatch, criterion):
-    # One step from the start v0 towards the LP vertex s: the step must be the minimiser of
-    # the criterion (recomputed with numpy) over the segment, to the line search's 1e-4.
-    def crit(problem, v):
-        if criterion == "dopt":
-            return -_logdet(problem, v)
-        return true_objective(problem, v)
-
+    # Step k from v_(k-1) towards the LP vertex s_k: v_k must minimise the criterion
+    # (recomputed with numpy) over the segment, to the line search's 1e-4 in the step.
     for seed in (0, 1, 2):
-        calls = _record_lp(monkeypatch)
         problem = design_problem(seed, H=8)[0]
+        v_prev = _start(problem)
+        for k in range(1, 5):
+            calls = _record_lp(monkeypatch)
+            res = plan_ccp(problem, criterion, max_iters=k, tol=0.0)
+            monkeypatch.undo()
+            if res.iterations < k:
+                break
+            s, v_k = calls[-1][3], res.u.reshape(-1)
+            values = [_crit(problem, criterion, v_prev + g * (s - v_prev)) for g in np.linspace(0.0, 1.0, 1001)]
+            assert _crit(problem, criterion, v_k) <= min(values) + 1e-7 * abs(min(values))
+            v_prev = v_k
+
+
+@pytest.mark.parametrize("criterion", ["fw", "dopt"])
+def test_each_frank_wolfe_vertex_minimises_the_criterions_gradient_over_the_polytope(monkeypatch, criterion):
+    # The gradient by central differences of the criterion recomputed with numpy, the
+    # minimum of g . x over every row by scipy's linprog: the vertex the planner steps to must
+    # reach that minimum.
+    from scipy.optimize import linprog
+
+    for seed in (0, 3):
+        problem = design_problem(seed, H=8)[0]
+        cons = problem.constraints
         v0 = _start(problem)
-        res = plan_ccp(problem, criterion, max_iters=1, tol=0.0)
-        s = calls[-1][3]
-        grid = np.linspace(0.0, 1.0, 2001)
-        values = [crit(problem, v0 + g * (s - v0)) for g in grid]
-        f1 = crit(problem, res.u.reshape(-1))
-        assert f1 <= min(values) + 1e-6 * abs(min(values))
+        calls = _record_lp(monkeypatch)
+        plan_ccp(problem, criterion, max_iters=1, tol=0.0)
         monkeypatch.undo()
+        s = calls[-1][3]
+        h = 1e-6
+        g = np.array([(_crit(problem, criterion, v0 + h * e) - _crit(problem, criterion, v0 - h * e)) / (2 * h)
+                      for e in np.eye(problem.nv)])
+        ref = linprog(g, A_ub=cons.A_ub, b_ub=cons.b_ub, A_eq=cons.A_eq if cons.b_eq.size else None,
+                      b_eq=cons.b_eq if cons.b_eq.size else None, bounds=list(zip(cons.lb, cons.ub)),
+                      method="highs")
+        assert ref.status == 0
+        spread = float(np.abs(g) @ (cons.ub - cons.lb))
+        assert g @ s <= ref.fun + 1e-6 * spread
 
 
 def test_frank_wolfe_by_default_minimises_the_trace_and_says_max_iters_at_its_cap():
