@@ -483,3 +483,14 @@ def test_frank_wolfe_by_default_minimises_the_trace_and_says_max_iters_at_its_ca
     assert res.status == MAX_ITERS and res.iterations == 2
     assert res.history[0] == pytest.approx(true_objective(problem, v0), rel=1e-12)
     assert true_objective(problem, res.u.reshape(-1)) < true_objective(problem, v0)
+
+
+def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch):
+    # HiGHS stops at the deadline before any LP iterate: the feasible start is the plan, and the
+    # message names the deadline (it said "no LP iterate gave a non-singular information matrix").
+    problem = design_problem(2, H=10)[0]
+    monkeypatch.setattr(ccp.LazyLP, "solve", lambda self, cost, deadline=None: (ccp.DEADLINE, None))
+    res = plan_ccp(problem, "lp")
+    assert (res.status, res.iterations) == (ccp.DEADLINE, 1)
+    assert res.message == "the deadline came during the first LP solve; the feasible start is kept"
+    assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9

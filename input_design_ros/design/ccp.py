@@ -293,7 +293,12 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline=None) -> PlanResult:
             break
         trw_prev = trw
     if best_v is None:  # no iterate (deadline) or every one left W singular: keep the start
-        msg = "" if it == 0 else "no LP iterate gave a non-singular information matrix"
+        if it == 0:
+            msg = ""
+        elif status == DEADLINE and len(history) == 1:
+            msg = "the deadline came during the first LP solve; the feasible start is kept"
+        else:
+            msg = "no LP iterate gave a non-singular information matrix"
         out = _finish(problem, "lp", status, start, it, t0, history, msg)
     else:
         out = _finish(problem, "lp", status, best_v, it, t0, history)
