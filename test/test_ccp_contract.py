@@ -494,3 +494,14 @@ def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch)
     assert (res.status, res.iterations) == (ccp.DEADLINE, 1)
     assert res.message == "the deadline came during the first LP solve; the feasible start is kept"
     assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9
+
+
+def test_the_singularity_test_of_w_hat_is_relative_to_its_largest_eigenvalue():
+    # Units must not decide it: the same W_hat scaled by 1e-6 (largest eigenvalue 1e-3, below
+    # 1) is singular or not exactly when the unscaled one is.
+    ipm = TraceInverseIPM(scalar_problem().constraints)
+    L0 = np.zeros((1, 3, 3))
+    for scale in (1.0, 1e-6):
+        assert ipm._eval(scale * np.diag([1e-13, 1.0, 1e3]), L0, np.zeros(1), 1.0) is None
+        f, g, V = ipm._eval(scale * np.diag([1e-10, 1.0, 1e3]), L0, np.zeros(1), 1.0)
+        assert f == pytest.approx((1e10 + 1.0 + 1e-3) / scale)

@@ -379,3 +379,40 @@ def test_a_validity_model_without_a_predictor_says_the_plan_is_unscaled():
     assert plan.amplitude == 1.0
     assert plan.message.endswith("validity_model: no sigma^2 predictor yet (too few samples or statistics "
                                  "not kept); the plan is unscaled")
+
+
+def test_a_fallback_keeps_a_pinned_input_at_its_pinned_value():
+    # State 0's bounds (+-1e-6) are narrower than the beta*sigma margin, so the problem cannot
+    # be built and the fallback plans; an input pinned by u_min == u_max is a valid box, not an
+    # inverted one, so the plan goes there (from the last input 0.2, one slew step) instead of
+    # holding the last input outside it.
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=4, u_min=np.array([0.5]), u_max=np.array([0.5]), delta_max=np.ones(1),
+                            dt=0.1, x_min=np.array([-1e-6, -10.0]), x_max=np.array([1e-6, 10.0]))
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.zeros(2), np.array([0.2]), settings)
+    assert plan.status == "infeasible" and plan.feasible is False
+    assert "narrower than the uncertainty margin" in plan.message
+    np.testing.assert_allclose(plan.u, 0.5)
+
+
+def test_an_invalid_plan_is_not_feasible_and_says_false():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), np.array([np.nan, 0.0]), U[:, -1], settings)
+    assert plan.status == "invalid"
+    assert plan.feasible is False
+
+
+def test_a_trim_return_on_a_state_that_does_not_exist_is_named():
+    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), trim_return=(0, 5),
+                      trim_return_tol=np.zeros(2), x_target=np.zeros(1))
+    with pytest.raises(ValueError) as err:
+        DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.zeros(1), spec)
+    assert str(err.value) == "trim_return indices (0, 5) outside 0..0"
+
+
+def test_every_constraint_row_has_a_label_naming_its_kind():
+    p = scalar_problem(H=3, x_max=np.array([0.5]), beta=0.0)
+    c = p.constraints
+    assert len(c.labels) == c.b_ub.size
+    assert c.labels[: 2 * p.nv] == ["slew"] * (2 * p.nv)
