@@ -7,6 +7,7 @@ planner's own output; deadlines and solver failures are reached by replacing the
 solver with monkeypatch, never by timing.
 """
 
+import time
 import types
 
 import numpy as np
@@ -491,7 +492,7 @@ def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch)
     problem = design_problem(2, H=10)[0]
     monkeypatch.setattr(ccp.LazyLP, "solve", lambda self, cost, deadline=None: (ccp.DEADLINE, None))
     res = plan_ccp(problem, "lp")
-    assert (res.status, res.iterations) == (ccp.DEADLINE, 1)
+    assert (res.method, res.status, res.iterations) == ("lp", ccp.DEADLINE, 1)
     assert res.message == "the deadline came during the first LP solve; the feasible start is kept"
     assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-9
 
@@ -505,3 +506,12 @@ def test_the_singularity_test_of_w_hat_is_relative_to_its_largest_eigenvalue():
         assert ipm._eval(scale * np.diag([1e-13, 1.0, 1e3]), L0, np.zeros(1), 1.0) is None
         f, g, V = ipm._eval(scale * np.diag([1e-10, 1.0, 1e3]), L0, np.zeros(1), 1.0)
         assert f == pytest.approx((1e10 + 1.0 + 1e-3) / scale)
+
+
+def test_a_plan_reports_the_time_it_took():
+    problem = design_problem(2, H=8)[0]
+    for method in ("sdp", "lp", "fw"):
+        t0 = time.perf_counter()
+        res = plan_ccp(problem, method)
+        took = time.perf_counter() - t0
+        assert 0.0 < res.solve_time_s <= took

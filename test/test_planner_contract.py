@@ -416,3 +416,59 @@ def test_every_constraint_row_has_a_label_naming_its_kind():
     c = p.constraints
     assert len(c.labels) == c.b_ub.size
     assert c.labels[: 2 * p.nv] == ["slew"] * (2 * p.nv)
+
+
+def test_every_solver_and_baseline_call_of_a_plan_gets_its_deadline(monkeypatch):
+    # deadline_s bounds the whole replan: each planner step (auto's LP and Frank-Wolfe), each
+    # baseline start and a baseline plan are given the same absolute deadline.
+    seen = []
+    real_ccp, real_base = planner.plan_ccp, planner.baseline_inputs
+
+    def ccp_spy(problem, method, *args, **kw):
+        seen.append(("ccp", method, kw.get("deadline", args[5] if len(args) > 5 else None)))
+        return real_ccp(problem, method, *args, **kw)
+
+    def base_spy(method, settings, u_prev, m, seed, deadline=None):
+        seen.append(("baseline", method, deadline))
+        return real_base(method, settings, u_prev, m, seed, deadline)
+
+    monkeypatch.setattr(planner, "plan_ccp", ccp_spy)
+    monkeypatch.setattr(planner, "baseline_inputs", base_spy)
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
+                            deadline_s=3600.0)
+    for method in ("auto", "multisine"):
+        plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    assert {(k, m) for k, m, _ in seen} >= {("ccp", "lp"), ("ccp", "fw"), ("baseline", "prbs"),
+                                            ("baseline", "random"), ("baseline", "multisine")}
+    assert all(d is not None and d > 0 for _, _, d in seen), seen
+
+
+def test_a_multisine_plan_uses_the_whole_input_box():
+    # The baseline's amplitude is half the box width about its centre: with a slew limit that
+    # never binds, the multisine's peak deviation from the centre -0.5 of [-2, 1] is 1.5.
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=60, u_min=np.array([-2.0]), u_max=np.array([1.0]), delta_max=np.full(1, 10.0),
+                            dt=0.1)
+    plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], np.array([-0.5]), settings)
+    assert np.max(np.abs(plan.u + 0.5)) == pytest.approx(1.5, abs=1e-9)
+
+
+def test_an_invalid_plan_carries_the_method_asked_for():
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.array([np.nan, 0.0]), U[:, -1], settings)
+    assert (plan.status, plan.method) == ("invalid", "lp")
+
+
+def test_a_terminal_input_hold_over_two_steps_holds_the_second_at_the_first():
+    spec = DesignSpec(horizon=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.full(1, 2.0),
+                      terminal_input_hold=True)
+    p = DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.array([0.3]), spec)
+    np.testing.assert_array_equal(p.constraints.A_eq, [[-1.0, 1.0]])
+    np.testing.assert_array_equal(p.constraints.b_eq, [0.0])
+    one = DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.array([0.3]),
+                        DesignSpec(horizon=1, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.full(1, 2.0),
+                                   terminal_input_hold=True))
+    np.testing.assert_array_equal(one.constraints.A_eq, [[1.0]])
+    np.testing.assert_array_equal(one.constraints.b_eq, [0.3])  # one step: the input before is the last applied
