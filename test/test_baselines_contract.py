@@ -534,20 +534,25 @@ class _StepClock:
         return 0.0 if self.readings == 1 else 2.0
 
 
+def _stopped_by_the_clock(monkeypatch, clock):
+    """Multisines under a stand-in clock with deadline 1.0 (100 and 1 phase iterations per
+    stage), and the Schroeder multisine under the real one."""
+    def run(**kw):
+        monkeypatch.setattr(baselines, "time", clock())
+        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
+
+    stopped, one = run(phase_iters=100), run(phase_iters=1)
+    monkeypatch.undo()
+    return stopped, one, orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+
+
 def test_multisine_deadline_passing_inside_a_stage_stops_that_stage(monkeypatch):
     """deadline: "stop there with the best phases so far".  The clock passes the deadline just
     after the first stage of input 0 has started, so that stage stops after the iteration it is
     in: the phases are those of a stage limited to one iteration (phase_iters=1, where the
     same clock stops the run before the second stage), not of a stage run to its 100
     iterations; input 1, started after the deadline, keeps Schroeder's phases."""
-    def run(**kw):
-        monkeypatch.setattr(baselines, "time", _StepClock())
-        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
-
-    stopped = run(phase_iters=100)
-    one_iteration = run(phase_iters=1)
-    monkeypatch.undo()
-    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    stopped, one_iteration, schroeder = _stopped_by_the_clock(monkeypatch, _StepClock)
     np.testing.assert_array_equal(stopped.phases[0], one_iteration.phases[0])
     np.testing.assert_array_equal(stopped.u, one_iteration.u)
     assert np.max(np.abs(np.angle(np.exp(1j * (stopped.phases[0] - schroeder.phases[0]))))) > 1e-3
@@ -842,14 +847,7 @@ def test_multisine_deadline_reached_exactly_inside_a_stage_stops_it(monkeypatch)
     """The clock reads 0 when the first stage starts and exactly the deadline from then on: the
     stage stops after its first iteration, as a stage limited to one iteration does (whose own
     first iteration ends the run the same way), and not after 100."""
-    def run(**kw):
-        monkeypatch.setattr(baselines, "time", _Clock(0.0, 1.0))
-        return orthogonal_multisine(**_multisine_kw(n_starts=1, deadline=1.0, **kw))
-
-    stopped = run(phase_iters=100)
-    one = run(phase_iters=1)
-    monkeypatch.undo()
-    schroeder = orthogonal_multisine(**_multisine_kw(phases="schroeder"))
+    stopped, one, schroeder = _stopped_by_the_clock(monkeypatch, lambda: _Clock(0.0, 1.0))
     np.testing.assert_array_equal(stopped.phases[0], one.phases[0])
     assert np.max(np.abs(np.angle(np.exp(1j * (stopped.phases[0] - schroeder.phases[0]))))) > 1e-3
 
