@@ -262,15 +262,18 @@ def test_multisine_rejects_a_negative_amplitude():
         orthogonal_multisine(**_multisine_kw(amplitude=np.array([1.0, -0.5])))
 
 
-def test_multisine_uses_as_many_starts_as_asked(monkeypatch):
-    import input_design_ros.design.baselines as b
-
+def _count_starts(monkeypatch, **kw):
+    """How many phase starts each input's optimisation gets."""
     counts = []
-    real = b._optimise_phases
-    monkeypatch.setattr(b, "_optimise_phases", lambda theta, starts, *a, **k: counts.append(len(starts)) or
+    real = baselines._optimise_phases
+    monkeypatch.setattr(baselines, "_optimise_phases", lambda theta, starts, *a, **k: counts.append(len(starts)) or
                         real(theta, starts, *a, **k))
-    orthogonal_multisine(**_multisine_kw(n_starts=3))
-    assert counts == [3, 3]  # Schroeder + 2 random, for each of the two inputs
+    orthogonal_multisine(**_multisine_kw(**kw))
+    return counts
+
+
+def test_multisine_uses_as_many_starts_as_asked(monkeypatch):
+    assert _count_starts(monkeypatch, n_starts=3) == [3, 3]  # Schroeder + 2 random, for each of the two inputs
 
 
 def test_multisine_reports_rpf_and_max_step_of_what_it_commands():
@@ -814,12 +817,7 @@ def test_multisine_with_no_iterations_keeps_the_best_start_by_peak_factor(monkey
 
 
 def test_multisine_default_is_four_starts(monkeypatch):
-    counts = []
-    real = baselines._optimise_phases
-    monkeypatch.setattr(baselines, "_optimise_phases", lambda theta, starts, *a, **k: counts.append(len(starts)) or
-                        real(theta, starts, *a, **k))
-    orthogonal_multisine(**_multisine_kw(phase_iters=0))
-    assert counts == [4, 4]
+    assert _count_starts(monkeypatch, phase_iters=0) == [4, 4]
 
 
 class _Clock:
