@@ -472,3 +472,22 @@ def test_a_terminal_input_hold_over_two_steps_holds_the_second_at_the_first():
                                    terminal_input_hold=True))
     np.testing.assert_array_equal(one.constraints.A_eq, [[1.0]])
     np.testing.assert_array_equal(one.constraints.b_eq, [0.3])  # one step: the input before is the last applied
+
+
+def test_a_baseline_whose_state_bounds_cannot_be_kept_still_gets_the_deadline(monkeypatch):
+    # Narrow state bounds make the problem unbuildable; a baseline is then flown as designed
+    # without them, and its phase search is still bounded by the replan's deadline.
+    seen = []
+    real = planner._baseline_plan
+
+    def spy(method, problem, settings, u_prev, m, scaling, deadline, t0):
+        seen.append(deadline)
+        return real(method, problem, settings, u_prev, m, scaling, deadline, t0)
+
+    monkeypatch.setattr(planner, "_baseline_plan", spy)
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=8, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
+                            x_min=np.array([-1e-6, -10.0]), x_max=np.array([1e-6, 10.0]), deadline_s=3600.0)
+    plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), np.zeros(2), U[:, -1], settings)
+    assert plan.feasible is False and "state bounds cannot be kept" in plan.message
+    assert len(seen) == 1 and seen[0] is not None and seen[0] > 0
