@@ -515,3 +515,22 @@ def test_a_plan_reports_the_time_it_took():
         res = plan_ccp(problem, method)
         took = time.perf_counter() - t0
         assert 0.0 < res.solve_time_s <= took
+
+
+def test_the_banded_newton_matrix_equals_the_dense_product_with_an_empty_row():
+    # G_b^T diag(w) G_b from three bincounts, checked against the dense product, for box and
+    # slew rows and one row with no entries at all (it must add nothing).
+    base = scalar_problem(H=4).constraints
+    cons = LinearConstraints(A_ub=np.vstack([base.A_ub, np.zeros((1, base.lb.size))]),
+                             b_ub=np.append(base.b_ub, 1.0), A_eq=base.A_eq, b_eq=base.b_eq, lb=base.lb, ub=base.ub)
+    ipm = TraceInverseIPM(cons)
+    ipm._build()
+    Gb = ipm.G[ipm.band_rows].toarray()
+    assert np.any(~Gb.any(axis=1))  # the empty row is among the banded ones
+    w = np.random.default_rng(0).uniform(0.5, 2.0, ipm.band_rows.size)
+    ab = ipm._banded(w)
+    dense = (Gb.T * w) @ Gb
+    bw = ipm.bw
+    for off in range(bw + 1):
+        np.testing.assert_allclose(ab[bw - off, off:], np.diag(dense, off), rtol=1e-14, atol=1e-14)
+    assert np.count_nonzero(np.triu(dense, bw + 1)) == 0
