@@ -663,24 +663,31 @@ def test_the_sinusoid_start_stays_in_its_band_below_nyquist():
     assert np.ptp(folded) > 0.2  # the draws spread over the band
 
 
-def test_the_settings_seed_reaches_every_solver_call(monkeypatch):
-    # The seed makes a plan reproducible and lets a user ask for another random start; every
-    # plan_ccp call of a planner (Frank-Wolfe, then the SDP from it; the LP) gets it.
+def record_plan_ccp(monkeypatch) -> list[dict]:
+    """The arguments (defaults filled in) of every planner.plan_ccp call from now on."""
     seen = []
     real = planner.plan_ccp
 
-    def recording(problem, method, *args, **kw):
-        bound = inspect.signature(real).bind(problem, method, *args, **kw)
+    def recording(*args, **kw):
+        bound = inspect.signature(real).bind(*args, **kw)
         bound.apply_defaults()
-        seen.append((method, bound.arguments["seed"]))
-        return real(problem, method, *args, **kw)
+        seen.append(bound.arguments)
+        return real(*args, **kw)
 
     monkeypatch.setattr(planner, "plan_ccp", recording)
+    return seen
+
+
+def test_the_settings_seed_reaches_every_solver_call(monkeypatch):
+    # The seed makes a plan reproducible and lets a user ask for another random start; every
+    # plan_ccp call of a planner (Frank-Wolfe, then the SDP from it; the LP) gets it.
+    calls = record_plan_ccp(monkeypatch)
     fit, stats, X, U = two_state_fit()
     for method in ("sdp", "lp"):
         settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1),
                                 delta_max=np.ones(1), dt=0.1, seed=17)
         plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    seen = [(c["method"], c["seed"]) for c in calls]
     assert {m for m, _ in seen} >= {"fw", "sdp", "lp"}
     assert all(seed == 17 for _, seed in seen), seen
 

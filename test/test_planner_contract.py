@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 import pytest
-from test_design_contract import A1, B1, scalar_problem, two_state_fit
+from test_design_contract import A1, B1, record_plan_ccp, scalar_problem, two_state_fit
 
 from input_design_ros.design import ccp, planner
 from input_design_ros.design.planner import FEASIBLE_TOL, PlanSettings, build_problem, plan_inputs
@@ -422,23 +422,20 @@ def test_every_solver_and_baseline_call_of_a_plan_gets_its_deadline(monkeypatch)
     # deadline_s bounds the whole replan: each planner step (auto's LP and Frank-Wolfe), each
     # baseline start and a baseline plan are given the same absolute deadline.
     seen = []
-    real_ccp, real_base = planner.plan_ccp, planner.baseline_inputs
-
-    def ccp_spy(problem, method, *args, **kw):
-        seen.append(("ccp", method, kw.get("deadline", args[5] if len(args) > 5 else None)))
-        return real_ccp(problem, method, *args, **kw)
+    real_base = planner.baseline_inputs
 
     def base_spy(method, settings, u_prev, m, seed, deadline=None):
         seen.append(("baseline", method, deadline))
         return real_base(method, settings, u_prev, m, seed, deadline)
 
-    monkeypatch.setattr(planner, "plan_ccp", ccp_spy)
+    calls = record_plan_ccp(monkeypatch)
     monkeypatch.setattr(planner, "baseline_inputs", base_spy)
     fit, stats, X, U = two_state_fit()
     settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
                             deadline_s=3600.0)
     for method in ("auto", "multisine"):
         plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    seen += [("ccp", c["method"], c["deadline"]) for c in calls]
     assert {(k, m) for k, m, _ in seen} >= {("ccp", "lp"), ("ccp", "fw"), ("baseline", "prbs"),
                                             ("baseline", "random"), ("baseline", "multisine")}
     assert all(d is not None and d > 0 for _, _, d in seen), seen
