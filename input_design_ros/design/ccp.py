@@ -207,7 +207,7 @@ class SDPStep:
         return st, v_new
 
 
-def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> PlanResult:
+def _ccp_sdp(problem, v, max_iters, tol, t0, deadline, solver) -> PlanResult:
     step = SDPStep(problem, solver)
     f = problem.objective(v)
     history = [f]
@@ -255,7 +255,7 @@ def _ccp_sdp(problem, v, max_iters, tol, t0, deadline=None, solver="ipm") -> Pla
     return out
 
 
-def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline=None) -> PlanResult:
+def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline) -> PlanResult:
     history = [problem.objective(v)]
     best_v, best_f = None, np.inf
     status = MAX_ITERS

@@ -226,7 +226,7 @@ def _invalid_plan(method, settings, x0, u_prev, m, message, t0) -> Plan:
     inverted = floor > ceiling
     target = np.where(inverted, start, np.clip(start, floor, ceiling))
     step = np.where(np.isfinite(delta) & (delta >= 0) & np.isfinite(prev), delta, np.inf)
-    u = ramp_to(start, target, step, H) if H else np.zeros((0, m))
+    u = ramp_to(start, target, step, H)
     x0 = np.asarray(x0, float).reshape(-1)
     return Plan(method, INVALID, u, np.tile(x0, (H + 1, 1)), float("nan"),
                 time.perf_counter() - t0, 0, [], message, feasible=False)
@@ -277,7 +277,6 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
         else:
             choice = choose_amplitude(problem, res.u.reshape(-1), sigma2_model, settings.validity_amplitudes)
             res.u = problem.inputs(choice.v).copy()
-            res.x = problem.states(choice.v)
     if notes:
         res.message = "; ".join([res.message, *notes] if res.message else notes)
     plan = _finalise(res, problem, scaling, settings, u_prev, t0)
