@@ -331,8 +331,6 @@ def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
     cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
     res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline)
     res.method = "auto"
-    if lp.status == DEADLINE:
-        res.status = DEADLINE
     res.solver_violation = max(res.solver_violation, lp.solver_violation)
     return res
 
