@@ -21,6 +21,7 @@ from input_design_ros.design.ccp import (
     DEADLINE,
     INFEASIBLE,
     MAX_ITERS,
+    SOLVER_ERROR,
     USABLE,
     LazyLP,
     SDPStep,
@@ -275,12 +276,18 @@ def test_the_sinusoid_start_draws_a_frequency_for_each_input():
         assert np.min(np.abs(np.diff(np.sort(cosw)))) > 1e-6  # three different frequencies
 
 
+def _no_feasible_candidate(monkeypatch):
+    """A problem whose only candidate (the sinusoid start, replaced) breaks the slew limit 0.1
+    from the last input 0.05, so a feasible start must come from the LP."""
+    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=0.1 * np.ones(1))
+    monkeypatch.setattr(ccp, "sinusoid_start", lambda problem, rng: np.array([1.0, -1.0, 1.0]))
+    return DesignProblem(np.array([[0.5]]), np.array([[1.0]]), 0.01, np.eye(2), np.zeros(1),
+                         np.array([0.05]), spec)
+
+
 def test_a_deadline_before_any_feasible_plan_holds_the_last_input_and_says_so(monkeypatch):
     # Every candidate breaks the slew limit 0.1 and the deadline has passed: no LP is tried.
-    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=0.1 * np.ones(1))
-    problem = DesignProblem(np.array([[0.5]]), np.array([[1.0]]), 0.01, np.eye(2), np.zeros(1),
-                            np.array([0.05]), spec)
-    monkeypatch.setattr(ccp, "sinusoid_start", lambda problem, rng: np.array([1.0, -1.0, 1.0]))
+    problem = _no_feasible_candidate(monkeypatch)
     res = plan_ccp(problem, "sdp", deadline=-1.0)
     assert res.status == DEADLINE
     assert "the deadline passed before any feasible plan was found" in res.message
@@ -299,6 +306,35 @@ def test_a_deadline_before_the_first_iteration_returns_the_start_with_its_object
     assert len(res.history) == 1
     assert res.history[0] == pytest.approx(true_objective(problem, start), rel=1e-12)
     assert "deadline" in res.message and "start" in res.message
+
+
+def _fallback_case(cause, monkeypatch):
+    """(problem, plan_ccp keywords, status, message) of a plan that must fall back on ``cause``."""
+    if cause == "deadline":
+        return (_no_feasible_candidate(monkeypatch), dict(deadline=-1.0), DEADLINE,
+                "the deadline passed before any feasible plan was found; holding the last input")
+    if cause == "infeasible":
+        # x_{t+1} = 0.5 x_t + u_t from 0 with |u| <= 1 reaches at most 1.5 in two steps, not 10.
+        problem = scalar_problem(H=2, trim_return=(0,), trim_return_tol=np.zeros(1), x_target=np.array([10.0]))
+        return problem, {}, INFEASIBLE, "no plan satisfies the constraints (HiGHS: infeasible)"
+
+    def singular(*args, **kw):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(ccp, "feasible_start", singular)
+    return scalar_problem(H=3), {}, SOLVER_ERROR, "LinAlgError: Singular matrix"
+
+
+@pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
+@pytest.mark.parametrize("cause", ["deadline", "infeasible", "solver_error"])
+def test_every_fallback_plan_carries_the_method_asked_for_and_says_why(monkeypatch, cause, method):
+    # A caller files the fallback under the planner it asked for (the node's plan message, an
+    # experiment's table): it must not come back without a method.
+    problem, kw, status, message = _fallback_case(cause, monkeypatch)
+    res = plan_ccp(problem, method, **kw)
+    assert (res.method, res.status, res.message) == (method, status, message)
+    np.testing.assert_allclose(res.u.reshape(-1), problem.hold_plan())
+    assert res.iterations == 0 and res.history == []
 
 
 def test_an_infeasible_design_found_while_planning_is_a_status_not_an_exception(monkeypatch):
