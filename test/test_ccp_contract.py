@@ -296,6 +296,25 @@ def test_a_deadline_before_any_feasible_plan_holds_the_last_input_and_says_so(mo
     assert res.iterations == 0 and res.history == []
 
 
+def test_a_plan_out_of_time_before_any_feasible_start_builds_no_lp_model(monkeypatch):
+    # Building HiGHS' model is most of a large plan's set-up; past the deadline it is skipped.
+    # In time, one model serves the feasible start and every LP step of the plan.
+    built = []
+
+    class Counted(LinearProgram):
+        def __init__(self, cons):
+            built.append("a HiGHS model")
+            super().__init__(cons)
+
+    monkeypatch.setattr(ccp, "LinearProgram", Counted)
+    problem = _no_feasible_candidate(monkeypatch)
+    assert plan_ccp(problem, "lp", deadline=-1.0).status == DEADLINE
+    assert built == []
+    res = plan_ccp(problem, "lp")
+    assert res.ok and res.iterations >= 1
+    assert len(built) == 1
+
+
 @pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
 def test_a_deadline_before_the_first_iteration_returns_the_start_with_its_objective(method):
     problem = scalar_problem(H=3)
