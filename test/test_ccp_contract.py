@@ -411,6 +411,22 @@ def test_the_default_iteration_caps_are_the_documented_ones(monkeypatch):
     assert len(res.history) == 11
 
 
+def test_every_ipm_step_of_the_sdp_gets_the_planners_deadline(monkeypatch):
+    # The IPM checks the deadline every Newton step; a step given no deadline runs to the end.
+    seen = []
+    orig = TraceInverseIPM.solve
+
+    def solve(self, C, L, v0, deadline=None):
+        seen.append(deadline)
+        return orig(self, C, L, v0, deadline)
+
+    monkeypatch.setattr(TraceInverseIPM, "solve", solve)
+    deadline = 1e12  # perf_counter never gets there
+    res = plan_ccp(design_problem(2, H=8)[0], "sdp", deadline=deadline)
+    assert res.ok and seen
+    assert seen == [deadline] * len(seen)
+
+
 # -- ccp.py: the LP planner ----------------------------------------------------------------------
 
 @pytest.mark.parametrize("method", ["lp", "fw"])
