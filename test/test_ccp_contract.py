@@ -427,6 +427,24 @@ def test_every_ipm_step_of_the_sdp_gets_the_planners_deadline(monkeypatch):
     assert seen == [deadline] * len(seen)
 
 
+@pytest.mark.parametrize("method, step, word, message", [
+    ("sdp", "SDPStep", "NumericalError", "SDP step: NumericalError; returning the feasible starting plan"),
+    ("lp", "LazyLP", "Solve error", "HiGHS: Solve error"),
+])
+def test_a_first_step_that_fails_returns_the_feasible_start_as_that_planners_solver_error(
+        monkeypatch, method, step, word, message):
+    # The start is feasible (no LP needed for it), the solver's first step fails: the plan is the
+    # start, under the planner's own name, with the start's objective as its one history entry.
+    problem = design_problem(2, H=8)[0]
+    start = _start(problem)
+    monkeypatch.setattr(getattr(ccp, step), "solve", lambda self, *a, **k: (word, None))
+    res = plan_ccp(problem, method)
+    assert (res.method, res.status, res.message, res.iterations) == (method, SOLVER_ERROR, message, 0)
+    np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
+    assert isinstance(res.history, list) and len(res.history) == 1
+    assert res.history[0] == pytest.approx(true_objective(problem, start), rel=1e-12)
+
+
 # -- ccp.py: the LP planner ----------------------------------------------------------------------
 
 @pytest.mark.parametrize("method", ["lp", "fw"])
