@@ -575,6 +575,29 @@ def test_frank_wolfe_by_default_minimises_the_trace_and_says_max_iters_at_its_ca
     assert true_objective(problem, res.u.reshape(-1)) < true_objective(problem, v0)
 
 
+@pytest.mark.parametrize("criterion", ["fw", "dopt"])
+def test_frank_wolfe_whose_lp_the_deadline_stops_says_deadline_and_keeps_its_last_iterate(monkeypatch, criterion):
+    # HiGHS solves the first step's LP, then stops at the deadline in the second: the plan is
+    # the first iterate (the same as a run capped at one iteration), and the status says why.
+    problem = design_problem(2, H=8)[0]
+    one = plan_ccp(problem, criterion, max_iters=1, tol=0.0)
+    assert one.iterations == 1 and len(one.history) == 2
+    orig, solved = LinearProgram.solve, []
+
+    def solve(self, cost, deadline=None):
+        if np.any(cost):  # a step's LP, not the zero-cost feasible start
+            if solved:
+                return DEADLINE, None
+            solved.append(cost)
+        return orig(self, cost, deadline)
+
+    monkeypatch.setattr(LinearProgram, "solve", solve)
+    res = plan_ccp(problem, criterion, tol=0.0)
+    assert (res.method, res.status) == (criterion, DEADLINE)
+    np.testing.assert_allclose(res.u, one.u, atol=1e-12)
+    assert len(res.history) == 2
+
+
 def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch):
     # HiGHS stops at the deadline before any LP iterate: the feasible start is the plan, and the
     # message names the deadline (it said "no LP iterate gave a non-singular information matrix").
