@@ -598,6 +598,26 @@ def test_frank_wolfe_whose_lp_the_deadline_stops_says_deadline_and_keeps_its_las
     assert len(res.history) == 2
 
 
+def test_frank_wolfe_stops_at_the_first_iterate_that_improves_by_less_than_a_tenth_of_tol(monkeypatch):
+    # tr Gamma recomputed with numpy for each iterate (the plan of a run capped at k steps is
+    # its k-th iterate): the run ends "optimal" at the first iterate whose relative improvement
+    # is at most tol / 10, solves no LP after it, and well before its cap of 50 iterations.
+    tol = 1e-2
+    for seed, kw in [(0, dict(H=8)), (4, dict(H=8, tight=1.3)), (0, dict(H=20))]:
+        problem = design_problem(seed, **kw)[0]
+        calls = _record_lp(monkeypatch)
+        res = plan_ccp(problem, "fw", max_iters=50, tol=tol)
+        steps = sum(1 for cost, *_ in calls if np.any(cost))  # not the zero-cost feasible start
+        monkeypatch.undo()
+        f = [true_objective(problem, _start(problem))]
+        f += [true_objective(problem, plan_ccp(problem, "fw", max_iters=k, tol=0.0).u.reshape(-1))
+              for k in range(1, res.iterations + 1)]
+        rel = [(a - b) / abs(a) for a, b in zip(f, f[1:])]
+        assert res.status == "optimal" and res.iterations < 50
+        assert rel[-1] <= 0.1 * tol and all(r > 0.1 * tol for r in rel[:-1])
+        assert steps == res.iterations == len(res.history) - 1
+
+
 def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch):
     # HiGHS stops at the deadline before any LP iterate: the feasible start is the plan, and the
     # message names the deadline (it said "no LP iterate gave a non-singular information matrix").
