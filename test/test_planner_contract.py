@@ -247,6 +247,16 @@ def test_a_half_open_box_keeps_its_finite_end(lo, hi, sign):
     np.testing.assert_array_equal(plan.u[:, 0], sign * np.array([0.5, 1.0, 1.0]))
 
 
+def test_a_last_input_of_the_wrong_size_holds_the_box_centre():
+    # u_prev with two values for one input: no last input to hold, so the box centre 2 of
+    # [1, 3], and the message names what was wrong.
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([3.0]), delta_max=np.array([0.5]), dt=0.1)
+    plan = _invalid(1, s, np.array([5.0, 0.0]), x0=np.zeros(2))
+    assert plan.status == "invalid" and not plan.feasible
+    assert plan.message == "ValueError: u_prev has 2 values, expected 1"
+    np.testing.assert_array_equal(plan.u, np.full((3, 1), 2.0))
+
+
 def test_the_invalid_plan_has_an_empty_history_like_any_plan_without_iterates():
     s = PlanSettings(horizon_steps=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
     plan = _invalid(1, s, np.zeros(1))
