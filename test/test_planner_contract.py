@@ -257,6 +257,15 @@ def test_a_last_input_of_the_wrong_size_holds_the_box_centre():
     np.testing.assert_array_equal(plan.u, np.full((3, 1), 2.0))
 
 
+def test_a_fit_whose_sigma2_is_not_finite_is_an_invalid_plan_that_names_it():
+    fit, stats, X, U = two_state_fit()
+    bad = dataclasses.replace(fit, sigma2=float("nan"))
+    with pytest.raises(ValueError, match=r"^sigma2 must be finite, got nan$"):
+        build_problem(bad, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    plan = plan_inputs("lp", bad, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert (plan.status, plan.message) == ("invalid", "ValueError: sigma2 must be finite, got nan")
+
+
 def test_the_invalid_plan_has_an_empty_history_like_any_plan_without_iterates():
     s = PlanSettings(horizon_steps=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
     plan = _invalid(1, s, np.zeros(1))
