@@ -71,6 +71,7 @@ def _bad(**kw):
 
 @pytest.mark.parametrize("build, message", [
     (_bad(sigma2=0.0), r"^sigma2 must be positive and finite, got 0\.0$"),
+    (_bad(A=np.eye(2)), r"^A is \(2, 2\), expected \(1, 1\)$"),
     (_bad(u_prev=(0.0, 1.0)), r"^u_prev has 2 values, expected 1$"),
     (_bad(delta_max=np.ones(2)), r"^delta_max has 2 values, expected 1$"),
     (_bad(A=np.array([[np.nan]])), r"^A contains NaN/inf$"),
