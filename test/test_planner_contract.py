@@ -328,6 +328,23 @@ def test_an_sdp_whose_frank_wolfe_start_runs_out_of_time_is_still_the_sdp(monkey
     assert plan.method == "sdp" and plan.status == ccp.DEADLINE
 
 
+def test_an_auto_plan_whose_lp_runs_out_of_time_is_still_auto(monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    real, methods = planner.plan_ccp, []
+
+    def lp_out_of_time(problem, method, *a, **k):
+        methods.append(method)
+        res = real(problem, method, *a, **k)
+        if method == "lp":
+            res.status = ccp.DEADLINE
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", lp_out_of_time)
+    plan = plan_inputs("auto", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert (plan.method, plan.status) == ("auto", ccp.DEADLINE)
+    assert methods == ["lp"]  # no time for Frank-Wolfe: the LP's best is the plan
+
+
 def test_every_planner_reports_its_own_name():
     fit, stats, X, U = two_state_fit()
     for method in planner.PLANNERS:
