@@ -345,6 +345,28 @@ def test_an_auto_plan_whose_lp_runs_out_of_time_is_still_auto(monkeypatch):
     assert methods == ["lp"]  # no time for Frank-Wolfe: the LP's best is the plan
 
 
+def test_an_sdp_starts_where_its_frank_wolfe_start_ended(monkeypatch):
+    # sdp_init "fw": Frank-Wolfe from the starts, then the SDP from Frank-Wolfe's plan alone,
+    # so the plan's history begins at Frank-Wolfe's objective, below the best start's.
+    fit, stats, X, U = two_state_fit()
+    real, calls = planner.plan_ccp, []
+
+    def spy(problem, method, init=None, *a, **k):
+        res = real(problem, method, init, *a, **k)
+        calls.append((method, [np.reshape(c, -1) for c in init], res))
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", spy)
+    settings = dataclasses.replace(small_settings(), horizon_steps=10)  # 6 steps: Frank-Wolfe keeps its start
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    (fw, _, start), (sdp, sdp_init, _) = calls
+    assert (fw, sdp, plan.method) == ("fw", "sdp", "sdp")
+    assert start.ok and start.objective < start.history[0]  # it moved off the best start
+    assert len(sdp_init) == 1
+    np.testing.assert_array_equal(sdp_init[0], start.u.reshape(-1))
+    assert plan.history[0] == pytest.approx(start.objective, rel=1e-12)
+
+
 def test_every_planner_reports_its_own_name():
     fit, stats, X, U = two_state_fit()
     for method in planner.PLANNERS:
