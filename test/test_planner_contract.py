@@ -440,6 +440,17 @@ def test_a_validity_model_without_a_predictor_says_the_plan_is_unscaled():
                                  "not kept); the plan is unscaled")
 
 
+def test_a_solver_message_and_the_planners_notes_are_both_kept():
+    # The deadline (deadline_s 0: already passed when the planner looks) stops the LP before its
+    # first iteration, which it says; the warm start of the wrong shape is a note of the planner's.
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(deadline_s=0.0), warm_start=np.zeros((3, 1)))
+    assert plan.status == ccp.DEADLINE
+    assert plan.message == ("deadline before the first iteration: the best feasible start; "
+                            "warm start of shape (3, 1) ignored (expected (6, 1))")
+
+
 def test_a_fallback_keeps_a_pinned_input_at_its_pinned_value():
     # State 0's bounds (+-1e-6) are narrower than the beta*sigma margin, so the problem cannot
     # be built and the fallback plans; an input pinned by u_min == u_max is a valid box, not an
