@@ -1,5 +1,5 @@
-"""Promises of design/ccp.py, design/solvers.py and design/trinv.py that the ds13 mutation
-sample found unguarded.
+"""Promises of design/ccp.py, design/solvers.py and design/trinv.py that the ds13 and ds15
+mutation samples found unguarded.
 
 Each test checks a documented behaviour against a hand-worked system or an independent
 computation (numpy recomputation of the objective, tr W_hat, log det), never against the
