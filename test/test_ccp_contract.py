@@ -1,5 +1,5 @@
-"""Promises of design/ccp.py, design/solvers.py and design/trinv.py that the ds13 mutation
-sample found unguarded.
+"""Promises of design/ccp.py, design/solvers.py and design/trinv.py that the ds13 and ds15
+mutation samples found unguarded.
 
 Each test checks a documented behaviour against a hand-worked system or an independent
 computation (numpy recomputation of the objective, tr W_hat, log det), never against the
@@ -21,6 +21,7 @@ from input_design_ros.design.ccp import (
     DEADLINE,
     INFEASIBLE,
     MAX_ITERS,
+    SOLVER_ERROR,
     USABLE,
     LazyLP,
     SDPStep,
@@ -275,18 +276,43 @@ def test_the_sinusoid_start_draws_a_frequency_for_each_input():
         assert np.min(np.abs(np.diff(np.sort(cosw)))) > 1e-6  # three different frequencies
 
 
+def _no_feasible_candidate(monkeypatch):
+    """A problem whose only candidate (the sinusoid start, replaced) breaks the slew limit 0.1
+    from the last input 0.05, so a feasible start must come from the LP."""
+    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=0.1 * np.ones(1))
+    monkeypatch.setattr(ccp, "sinusoid_start", lambda problem, rng: np.array([1.0, -1.0, 1.0]))
+    return DesignProblem(np.array([[0.5]]), np.array([[1.0]]), 0.01, np.eye(2), np.zeros(1),
+                         np.array([0.05]), spec)
+
+
 def test_a_deadline_before_any_feasible_plan_holds_the_last_input_and_says_so(monkeypatch):
     # Every candidate breaks the slew limit 0.1 and the deadline has passed: no LP is tried.
-    spec = DesignSpec(horizon=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=0.1 * np.ones(1))
-    problem = DesignProblem(np.array([[0.5]]), np.array([[1.0]]), 0.01, np.eye(2), np.zeros(1),
-                            np.array([0.05]), spec)
-    monkeypatch.setattr(ccp, "sinusoid_start", lambda problem, rng: np.array([1.0, -1.0, 1.0]))
+    problem = _no_feasible_candidate(monkeypatch)
     res = plan_ccp(problem, "sdp", deadline=-1.0)
     assert res.status == DEADLINE
     assert "the deadline passed before any feasible plan was found" in res.message
     assert "holding the last input" in res.message
     np.testing.assert_allclose(res.u.reshape(-1), [0.05, 0.05, 0.05])
     assert res.iterations == 0 and res.history == []
+
+
+def test_a_plan_out_of_time_before_any_feasible_start_builds_no_lp_model(monkeypatch):
+    # Building HiGHS' model is most of a large plan's set-up; past the deadline it is skipped.
+    # In time, one model serves the feasible start and every LP step of the plan.
+    built = []
+
+    class Counted(LinearProgram):
+        def __init__(self, cons):
+            built.append("a HiGHS model")
+            super().__init__(cons)
+
+    monkeypatch.setattr(ccp, "LinearProgram", Counted)
+    problem = _no_feasible_candidate(monkeypatch)
+    assert plan_ccp(problem, "lp", deadline=-1.0).status == DEADLINE
+    assert built == []
+    res = plan_ccp(problem, "lp")
+    assert res.ok and res.iterations >= 1
+    assert len(built) == 1
 
 
 @pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
@@ -299,6 +325,35 @@ def test_a_deadline_before_the_first_iteration_returns_the_start_with_its_object
     assert len(res.history) == 1
     assert res.history[0] == pytest.approx(true_objective(problem, start), rel=1e-12)
     assert "deadline" in res.message and "start" in res.message
+
+
+def _fallback_case(cause, monkeypatch):
+    """(problem, plan_ccp keywords, status, message) of a plan that must fall back on ``cause``."""
+    if cause == "deadline":
+        return (_no_feasible_candidate(monkeypatch), dict(deadline=-1.0), DEADLINE,
+                "the deadline passed before any feasible plan was found; holding the last input")
+    if cause == "infeasible":
+        # x_{t+1} = 0.5 x_t + u_t from 0 with |u| <= 1 reaches at most 1.5 in two steps, not 10.
+        problem = scalar_problem(H=2, trim_return=(0,), trim_return_tol=np.zeros(1), x_target=np.array([10.0]))
+        return problem, {}, INFEASIBLE, "no plan satisfies the constraints (HiGHS: infeasible)"
+
+    def singular(*args, **kw):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(ccp, "feasible_start", singular)
+    return scalar_problem(H=3), {}, SOLVER_ERROR, "LinAlgError: Singular matrix"
+
+
+@pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
+@pytest.mark.parametrize("cause", ["deadline", "infeasible", "solver_error"])
+def test_every_fallback_plan_carries_the_method_asked_for_and_says_why(monkeypatch, cause, method):
+    # A caller files the fallback under the planner it asked for (the node's plan message, an
+    # experiment's table): it must not come back without a method.
+    problem, kw, status, message = _fallback_case(cause, monkeypatch)
+    res = plan_ccp(problem, method, **kw)
+    assert (res.method, res.status, res.message) == (method, status, message)
+    np.testing.assert_allclose(res.u.reshape(-1), problem.hold_plan())
+    assert res.iterations == 0 and res.history == []
 
 
 def test_an_infeasible_design_found_while_planning_is_a_status_not_an_exception(monkeypatch):
@@ -354,6 +409,40 @@ def test_the_default_iteration_caps_are_the_documented_ones(monkeypatch):
     res = plan_ccp(problem, "sdp", tol=-1.0)
     assert (res.status, res.iterations) == (MAX_ITERS, 10)
     assert len(res.history) == 11
+
+
+def test_every_ipm_step_of_the_sdp_gets_the_planners_deadline(monkeypatch):
+    # The IPM checks the deadline every Newton step; a step given no deadline runs to the end.
+    seen = []
+    orig = TraceInverseIPM.solve
+
+    def solve(self, C, L, v0, deadline=None):
+        seen.append(deadline)
+        return orig(self, C, L, v0, deadline)
+
+    monkeypatch.setattr(TraceInverseIPM, "solve", solve)
+    deadline = 1e12  # perf_counter never gets there
+    res = plan_ccp(design_problem(2, H=8)[0], "sdp", deadline=deadline)
+    assert res.ok and seen
+    assert seen == [deadline] * len(seen)
+
+
+@pytest.mark.parametrize("method, step, word, message", [
+    ("sdp", "SDPStep", "NumericalError", "SDP step: NumericalError; returning the feasible starting plan"),
+    ("lp", "LazyLP", "Solve error", "HiGHS: Solve error"),
+])
+def test_a_first_step_that_fails_returns_the_feasible_start_as_that_planners_solver_error(
+        monkeypatch, method, step, word, message):
+    # The start is feasible (no LP needed for it), the solver's first step fails: the plan is the
+    # start, under the planner's own name, with the start's objective as its one history entry.
+    problem = design_problem(2, H=8)[0]
+    start = _start(problem)
+    monkeypatch.setattr(getattr(ccp, step), "solve", lambda self, *a, **k: (word, None))
+    res = plan_ccp(problem, method)
+    assert (res.method, res.status, res.message, res.iterations) == (method, SOLVER_ERROR, message, 0)
+    np.testing.assert_allclose(res.u.reshape(-1), start, atol=1e-12)
+    assert isinstance(res.history, list) and len(res.history) == 1
+    assert res.history[0] == pytest.approx(true_objective(problem, start), rel=1e-12)
 
 
 # -- ccp.py: the LP planner ----------------------------------------------------------------------
@@ -484,6 +573,49 @@ def test_frank_wolfe_by_default_minimises_the_trace_and_says_max_iters_at_its_ca
     assert res.status == MAX_ITERS and res.iterations == 2
     assert res.history[0] == pytest.approx(true_objective(problem, v0), rel=1e-12)
     assert true_objective(problem, res.u.reshape(-1)) < true_objective(problem, v0)
+
+
+@pytest.mark.parametrize("criterion", ["fw", "dopt"])
+def test_frank_wolfe_whose_lp_the_deadline_stops_says_deadline_and_keeps_its_last_iterate(monkeypatch, criterion):
+    # HiGHS solves the first step's LP, then stops at the deadline in the second: the plan is
+    # the first iterate (the same as a run capped at one iteration), and the status says why.
+    problem = design_problem(2, H=8)[0]
+    one = plan_ccp(problem, criterion, max_iters=1, tol=0.0)
+    assert one.iterations == 1 and len(one.history) == 2
+    orig, solved = LinearProgram.solve, []
+
+    def solve(self, cost, deadline=None):
+        if np.any(cost):  # a step's LP, not the zero-cost feasible start
+            if solved:
+                return DEADLINE, None
+            solved.append(cost)
+        return orig(self, cost, deadline)
+
+    monkeypatch.setattr(LinearProgram, "solve", solve)
+    res = plan_ccp(problem, criterion, tol=0.0)
+    assert (res.method, res.status) == (criterion, DEADLINE)
+    np.testing.assert_allclose(res.u, one.u, atol=1e-12)
+    assert len(res.history) == 2
+
+
+def test_frank_wolfe_stops_at_the_first_iterate_that_improves_by_less_than_a_tenth_of_tol(monkeypatch):
+    # tr Gamma recomputed with numpy for each iterate (the plan of a run capped at k steps is
+    # its k-th iterate): the run ends "optimal" at the first iterate whose relative improvement
+    # is at most tol / 10, solves no LP after it, and well before its cap of 50 iterations.
+    tol = 1e-2
+    for seed, kw in [(0, dict(H=8)), (4, dict(H=8, tight=1.3)), (0, dict(H=20))]:
+        problem = design_problem(seed, **kw)[0]
+        calls = _record_lp(monkeypatch)
+        res = plan_ccp(problem, "fw", max_iters=50, tol=tol)
+        steps = sum(1 for cost, *_ in calls if np.any(cost))  # not the zero-cost feasible start
+        monkeypatch.undo()
+        f = [true_objective(problem, _start(problem))]
+        f += [true_objective(problem, plan_ccp(problem, "fw", max_iters=k, tol=0.0).u.reshape(-1))
+              for k in range(1, res.iterations + 1)]
+        rel = [(a - b) / abs(a) for a, b in zip(f, f[1:])]
+        assert res.status == "optimal" and res.iterations < 50
+        assert rel[-1] <= 0.1 * tol and all(r > 0.1 * tol for r in rel[:-1])
+        assert steps == res.iterations == len(res.history) - 1
 
 
 def test_an_lp_cut_short_by_the_deadline_in_its_first_solve_says_so(monkeypatch):

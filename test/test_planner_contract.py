@@ -71,6 +71,7 @@ def _bad(**kw):
 
 @pytest.mark.parametrize("build, message", [
     (_bad(sigma2=0.0), r"^sigma2 must be positive and finite, got 0\.0$"),
+    (_bad(A=np.eye(2)), r"^A is \(2, 2\), expected \(1, 1\)$"),
     (_bad(u_prev=(0.0, 1.0)), r"^u_prev has 2 values, expected 1$"),
     (_bad(delta_max=np.ones(2)), r"^delta_max has 2 values, expected 1$"),
     (_bad(A=np.array([[np.nan]])), r"^A contains NaN/inf$"),
@@ -247,6 +248,25 @@ def test_a_half_open_box_keeps_its_finite_end(lo, hi, sign):
     np.testing.assert_array_equal(plan.u[:, 0], sign * np.array([0.5, 1.0, 1.0]))
 
 
+def test_a_last_input_of_the_wrong_size_holds_the_box_centre():
+    # u_prev with two values for one input: no last input to hold, so the box centre 2 of
+    # [1, 3], and the message names what was wrong.
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0]), u_max=np.array([3.0]), delta_max=np.array([0.5]), dt=0.1)
+    plan = _invalid(1, s, np.array([5.0, 0.0]), x0=np.zeros(2))
+    assert plan.status == "invalid" and not plan.feasible
+    assert plan.message == "ValueError: u_prev has 2 values, expected 1"
+    np.testing.assert_array_equal(plan.u, np.full((3, 1), 2.0))
+
+
+def test_a_fit_whose_sigma2_is_not_finite_is_an_invalid_plan_that_names_it():
+    fit, stats, X, U = two_state_fit()
+    bad = dataclasses.replace(fit, sigma2=float("nan"))
+    with pytest.raises(ValueError, match=r"^sigma2 must be finite, got nan$"):
+        build_problem(bad, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    plan = plan_inputs("lp", bad, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert (plan.status, plan.message) == ("invalid", "ValueError: sigma2 must be finite, got nan")
+
+
 def test_the_invalid_plan_has_an_empty_history_like_any_plan_without_iterates():
     s = PlanSettings(horizon_steps=2, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
     plan = _invalid(1, s, np.zeros(1))
@@ -306,6 +326,45 @@ def test_an_sdp_whose_frank_wolfe_start_runs_out_of_time_is_still_the_sdp(monkey
     monkeypatch.setattr(planner, "plan_ccp", fw_out_of_time)
     plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
     assert plan.method == "sdp" and plan.status == ccp.DEADLINE
+
+
+def test_an_auto_plan_whose_lp_runs_out_of_time_is_still_auto(monkeypatch):
+    fit, stats, X, U = two_state_fit()
+    real, methods = planner.plan_ccp, []
+
+    def lp_out_of_time(problem, method, *a, **k):
+        methods.append(method)
+        res = real(problem, method, *a, **k)
+        if method == "lp":
+            res.status = ccp.DEADLINE
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", lp_out_of_time)
+    plan = plan_inputs("auto", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert (plan.method, plan.status) == ("auto", ccp.DEADLINE)
+    assert methods == ["lp"]  # no time for Frank-Wolfe: the LP's best is the plan
+
+
+def test_an_sdp_starts_where_its_frank_wolfe_start_ended(monkeypatch):
+    # sdp_init "fw": Frank-Wolfe from the starts, then the SDP from Frank-Wolfe's plan alone,
+    # so the plan's history begins at Frank-Wolfe's objective, below the best start's.
+    fit, stats, X, U = two_state_fit()
+    real, calls = planner.plan_ccp, []
+
+    def spy(problem, method, init=None, *a, **k):
+        res = real(problem, method, init, *a, **k)
+        calls.append((method, [np.reshape(c, -1) for c in init], res))
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", spy)
+    settings = dataclasses.replace(small_settings(), horizon_steps=10)  # 6 steps: Frank-Wolfe keeps its start
+    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    (fw, _, start), (sdp, sdp_init, _) = calls
+    assert (fw, sdp, plan.method) == ("fw", "sdp", "sdp")
+    assert start.ok and start.objective < start.history[0]  # it moved off the best start
+    assert len(sdp_init) == 1
+    np.testing.assert_array_equal(sdp_init[0], start.u.reshape(-1))
+    assert plan.history[0] == pytest.approx(start.objective, rel=1e-12)
 
 
 def test_every_planner_reports_its_own_name():
@@ -379,6 +438,17 @@ def test_a_validity_model_without_a_predictor_says_the_plan_is_unscaled():
     assert plan.amplitude == 1.0
     assert plan.message.endswith("validity_model: no sigma^2 predictor yet (too few samples or statistics "
                                  "not kept); the plan is unscaled")
+
+
+def test_a_solver_message_and_the_planners_notes_are_both_kept():
+    # The deadline (deadline_s 0: already passed when the planner looks) stops the LP before its
+    # first iteration, which it says; the warm start of the wrong shape is a note of the planner's.
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(deadline_s=0.0), warm_start=np.zeros((3, 1)))
+    assert plan.status == ccp.DEADLINE
+    assert plan.message == ("deadline before the first iteration: the best feasible start; "
+                            "warm start of shape (3, 1) ignored (expected (6, 1))")
 
 
 def test_a_fallback_keeps_a_pinned_input_at_its_pinned_value():
