@@ -162,6 +162,19 @@ def test_a_zero_width_pair_is_an_equality_and_not_also_two_inequalities():
     np.testing.assert_allclose(np.abs(ipm.A_eq @ np.ones(2)), [2.0])
 
 
+def test_a_pair_narrow_relative_to_large_right_hand_sides_is_an_equality():
+    # 1000 <= v1 + v2 <= 1000 + 1e-8: 1e-8 wide, within PAIR_WIDTH of its right-hand sides
+    # (1e-10 * (1 + 2 * 1000)), so an equality; left as two rows it is a sliver no interior
+    # point method can centre in.  With W_hat = diag(1 + v1, 1 + v2) the optimum is (500, 500).
+    cons = _box(2, -900.0, 900.0, A_ub=[[1.0, 1.0], [-1.0, -1.0]], b_ub=[1000.0 + 1e-8, -1000.0])
+    ipm = TraceInverseIPM(cons)
+    status, v = ipm.solve(np.eye(2), _diag_L(1.0, 2), np.array([500.0, 500.0]))
+    assert status == "optimal"
+    np.testing.assert_allclose(v, [500.0, 500.0], rtol=1e-6)
+    assert ipm.G.shape[0] == 4  # the box rows only
+    np.testing.assert_allclose(np.abs(ipm.A_eq @ np.ones(2)), [2.0])
+
+
 def test_an_interior_optimum_is_found_to_the_solver_tolerance():
     # W_hat = diag(1 + v, 1 - v): tr W_hat^-1 = 2 / (1 - v^2), minimal at v = 0 (value 2),
     # strictly inside |v| <= 0.9: the gradient 4v / (1 - v^2)^2 must vanish there.
@@ -198,6 +211,11 @@ def test_ipm_counts_every_iteration_of_every_cut_round_and_traces_each_step():
         assert ipm.trace[start][0] == pytest.approx(1.0, rel=1e-12)  # f is relative to the start
     for f, r_d, r_p, mu, alpha, sigma in ipm.trace:
         assert f > 0 and r_d >= 0 and r_p >= 0 and mu > 0 and 0 < alpha <= 1 and sigma >= 0
+    # Each round's primal residual (from the slack floor at its start) falls towards the tol.
+    ends = [*rounds[1:], len(ipm.trace)]
+    for start, end in zip(rounds, ends):
+        r_p = [t[2] for t in ipm.trace[start:end]]
+        assert r_p[-1] < 1e-4 * r_p[0], r_p
     # the step lowers tr W_hat^-1 (independent inverse)
     assert tr_inv(C, L, v_new) < tr_inv(C, L, v)
 
@@ -666,3 +684,48 @@ def test_the_banded_newton_matrix_equals_the_dense_product_with_an_empty_row():
     for off in range(bw + 1):
         np.testing.assert_allclose(ab[bw - off, off:], np.diag(dense, off), rtol=1e-14, atol=1e-14)
     assert np.count_nonzero(np.triu(dense, bw + 1)) == 0
+
+
+def test_the_sinusoid_start_swings_each_input_over_30_to_100_percent_of_its_half_box():
+    # The reference's start: per input a sinusoid about the box centre with an amplitude drawn
+    # from 30-100 % of the half-width.  Box [-2, 4] (centre 1, half-width 3), no slew limit in
+    # the way (delta 100), u_prev at the centre; 200 steps reach each sinusoid's peak.
+    spec = DesignSpec(horizon=200, u_min=np.array([-2.0, -2.0]), u_max=np.array([4.0, 4.0]),
+                      delta_max=np.full(2, 100.0))
+    problem = DesignProblem(np.array([[0.5]]), np.ones((1, 2)), 0.01, np.eye(3), np.zeros(1),
+                            np.ones(2), spec)
+    peaks = []
+    for seed in range(10):
+        u = sinusoid_start(problem, np.random.default_rng(seed)).reshape(200, 2)
+        assert np.all(u >= -2.0) and np.all(u <= 4.0)
+        peaks.append(np.max(np.abs(u - 1.0), axis=0) / 3.0)
+    peaks = np.array(peaks)
+    assert peaks.max() <= 1.0 + 1e-12
+    assert peaks.min() >= 0.3 * 0.9  # a sampled sinusoid's peak is within 10 % of its amplitude here
+    assert np.ptp(peaks) > 0.2  # the amplitudes are drawn, not fixed
+
+
+@pytest.mark.parametrize("run", [
+    lambda p, v: ccp._ccp_sdp(p, v, 3, 1e-3, 0.0, -1.0, "ipm"),
+    lambda p, v: ccp._ccp_lp(p, LazyLP(p.constraints), v, 3, 1e-3, 0.0, -1.0),
+    lambda p, v: frank_wolfe(p, LazyLP(p.constraints), v, 3, 1e-3, 0.0, deadline=-1.0),
+], ids=["sdp", "lp", "fw"])
+def test_a_method_whose_deadline_comes_before_its_first_iteration_keeps_its_start_and_says_so(run):
+    # The deadline can pass between plan_ccp's check and the method's first one: every method
+    # then keeps its feasible start, runs no iteration and says what plan_ccp says there.
+    problem = scalar_problem(H=3)
+    v0 = np.array([0.5, 0.0, -0.5])
+    res = run(problem, v0)
+    assert (res.status, res.iterations) == (DEADLINE, 0)
+    np.testing.assert_array_equal(res.u.reshape(-1), v0)
+    assert res.history == [pytest.approx(problem.objective(v0))]
+    assert res.message == ccp.BEFORE_FIRST_ITERATION
+
+
+def test_onto_equalities_puts_a_point_on_a_single_equality_row_by_the_least_norm_move():
+    # One equality v1 + v2 = 1: from (0.3, 0.3) the least-norm correction is (0.2, 0.2).
+    cons = _box(2, -5.0, 5.0, A_eq=[[1.0, 1.0]], b_eq=[1.0])
+    np.testing.assert_allclose(TraceInverseIPM(cons).onto_equalities(np.array([0.3, 0.3])), [0.5, 0.5],
+                               atol=1e-14)
+    free = _box(2, -5.0, 5.0)  # no equality: unchanged
+    np.testing.assert_array_equal(TraceInverseIPM(free).onto_equalities(np.array([0.3, 0.3])), [0.3, 0.3])

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from test_design import check_limits, random_case
 
+from input_design_ros.design import planner
 from input_design_ros.design.ccp import DEADLINE, SDPStep, feasible_start, plan_ccp, sinusoid_start
 from input_design_ros.design.planner import METHODS, PLANNERS, baseline_inputs, build_problem, plan_inputs
 from input_design_ros.design.problem import DesignProblem, DesignSpec
@@ -164,6 +165,27 @@ def test_lp_and_frank_wolfe_raw_outputs_meet_their_rows():
         for method in ("lp", "fw"):
             res = plan_ccp(problem, method, [])
             assert res.ok and res.solver_violation <= 1e-7, (method, res.solver_violation)
+
+
+def test_every_planner_s_raw_output_meets_its_rows_and_reports_its_worst_stage(monkeypatch):
+    """The SDP (after its Frank-Wolfe start) and auto (LP, then Frank-Wolfe) report the worst
+    raw violation of their stages, each checked against the rows by the stage itself."""
+    stages = []
+    real = planner.plan_ccp
+
+    def recording(*args, **kw):
+        res = real(*args, **kw)
+        stages.append(res.solver_violation)
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", recording)
+    for seed in range(3):
+        problem, settings, _ = design_problem(seed, H=15)
+        for method in ("sdp", "auto"):
+            stages.clear()
+            res = planner._solve(method, problem, [], settings, 0, None)
+            assert len(stages) == 2 and res.ok, (method, res.status)
+            assert res.solver_violation == max(stages) <= 1e-7, (method, res.solver_violation, stages)
 
 
 def test_the_final_limiter_leaves_planner_plans_alone():

@@ -7,6 +7,7 @@ independently of the code under test."""
 
 import dataclasses
 import json
+import time
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from input_design_ros.design import ccp, planner
 from input_design_ros.design.planner import FEASIBLE_TOL, PlanSettings, build_problem, plan_inputs
 from input_design_ros.design.problem import DesignProblem, DesignSpec, LinearConstraints
 from input_design_ros.identification import Scaling, SufficientStats
+from input_design_ros.validity import QuadraticStats
 
 
 def scalar_spec(H=2, **kw):
@@ -281,7 +283,8 @@ def small_settings(**kw):
                         dt=0.1, **kw)
 
 
-def test_a_warm_start_is_used_and_the_plan_is_no_worse_than_it():
+def test_a_warm_start_is_used_and_the_plan_is_no_worse_than_it(monkeypatch):
+    calls = record_plan_ccp(monkeypatch)
     fit, stats, X, U = two_state_fit()
     s = small_settings(starts=(), ccp_max_iters=2)
     # Frank-Wolfe never leaves its best start for a worse plan; the warm start is within the
@@ -293,6 +296,9 @@ def test_a_warm_start_is_used_and_the_plan_is_no_worse_than_it():
     problem = build_problem(fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], u_prev, s)
     assert problem.constraints.violation(warm.reshape(-1)) == 0.0
     assert plan.objective <= problem.objective(warm.reshape(-1)) + 1e-12
+    # It is the solver's start (the only one: no baseline starts), in normalised units.
+    assert len(calls) == 1 and len(calls[0]["init"]) == 1
+    np.testing.assert_array_equal(calls[0]["init"][0], warm.reshape(-1))
 
 
 @pytest.mark.parametrize("sdp_init, first, n_starts", [("sinusoid", "sdp", 0), ("best", "sdp", 2), ("fw", "fw", 2)])
@@ -440,6 +446,48 @@ def test_a_validity_model_without_a_predictor_says_the_plan_is_unscaled():
                                  "not kept); the plan is unscaled")
 
 
+def _sigma2_model(X, U):
+    """The quadratic validity model of the data a fit came from (identity scaling)."""
+    quad = QuadraticStats(X.shape[0], U.shape[0])
+    quad.add_block(X[:, :-1], U, X[:, 1:])
+    return quad.model(SufficientStats.from_data(X, U))
+
+
+def test_a_validity_model_at_the_deadline_says_the_plan_is_unscaled():
+    # deadline_s 0 has passed when the planner looks: the LP keeps its feasible start (a usable
+    # plan), and choosing an amplitude would cost time the plan does not have.
+    fit, stats, X, U = two_state_fit()
+    model = _sigma2_model(X, U)
+    settings = small_settings(validity_model="quadratic", deadline_s=0.0)
+    plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings,
+                       sigma2_model=model)
+    assert plan.status == ccp.DEADLINE and plan.amplitude == 1.0
+    assert plan.message.endswith("validity_model: deadline reached; the plan is unscaled")
+    # With time, the same model does choose (and says nothing about the deadline).
+    timed = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                        small_settings(validity_model="quadratic", ccp_max_iters=1), sigma2_model=model)
+    assert "deadline" not in timed.message and np.isfinite(timed.predicted_sigma2)
+
+
+def test_the_settings_tolerance_and_sdp_solver_reach_every_solver_call(monkeypatch):
+    # ccp_tol stops every CCP stage (auto's LP and Frank-Wolfe, the SDP's Frank-Wolfe start and
+    # the SDP); sdp_solver picks the SDP step's solver.
+    calls = record_plan_ccp(monkeypatch)
+    fit, stats, X, U = two_state_fit()
+    settings = small_settings(ccp_tol=3e-4, ccp_max_iters=1, sdp_solver="clarabel")
+    for method in ("auto", "sdp"):
+        plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    assert [c["method"] for c in calls] == ["lp", "fw", "fw", "sdp"]
+    assert all(c["tol"] == 3e-4 for c in calls), [c["tol"] for c in calls]
+    assert calls[-1]["sdp_solver"] == "clarabel"
+
+
+def test_warm_up_returns_the_seconds_it_took():
+    t0 = time.perf_counter()
+    took = planner.warm_up("lp")
+    assert 0.0 < took <= time.perf_counter() - t0
+
+
 def test_a_solver_message_and_the_planners_notes_are_both_kept():
     # The deadline (deadline_s 0: already passed when the planner looks) stops the LP before its
     # first iteration, which it says; the warm start of the wrong shape is a note of the planner's.
@@ -558,3 +606,31 @@ def test_a_baseline_whose_state_bounds_cannot_be_kept_still_gets_the_deadline(mo
     plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), np.zeros(2), U[:, -1], settings)
     assert plan.feasible is False and "state bounds cannot be kept" in plan.message
     assert len(seen) == 1 and seen[0] is not None and seen[0] > 0
+
+
+@pytest.mark.parametrize("f_min, f_max, band", [(None, None, (1.0 / (40 * 0.1), 0.8 * 5.0)), (0.5, 2.0, (0.5, 2.0))])
+def test_a_multisine_plan_uses_the_settings_band_or_the_default_one(f_min, f_max, band, monkeypatch):
+    # f_min / f_max bound the multisine's band; unset, it runs from one period per horizon
+    # (1 / (H dt) = 0.25 Hz) to 80 % of Nyquist (0.8 * 5 Hz at dt = 0.1 s).
+    seen = []
+    real = planner.baselines.orthogonal_multisine
+
+    def spy(H, dt, m, amp, lo_f, hi_f, *args, **kw):
+        seen.append((lo_f, hi_f))
+        return real(H, dt, m, amp, lo_f, hi_f, *args, **kw)
+
+    monkeypatch.setattr(planner.baselines, "orthogonal_multisine", spy)
+    fit, stats, X, U = two_state_fit()
+    settings = PlanSettings(horizon_steps=40, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
+                            f_min=f_min, f_max=f_max)
+    plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
+    assert plan.status in ccp.USABLE
+    assert seen == [pytest.approx(band)]
+
+
+@pytest.mark.parametrize("method", ["multisine", "prbs", "random"])
+def test_a_baseline_plan_reports_the_time_it_took(method):
+    fit, stats, X, U = two_state_fit()
+    t0 = time.perf_counter()
+    plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert 0.0 < plan.solve_time_s <= time.perf_counter() - t0

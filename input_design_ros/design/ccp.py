@@ -44,6 +44,8 @@ INFEASIBLE = "infeasible"  # no plan satisfies the constraints: the fallback pla
 SOLVER_ERROR = "solver_error"  # a solver failed before any iterate: the fallback (or the start)
 INVALID = "invalid"  # NaN/inf or wrong sizes in the data or settings: a safe hold, no model
 USABLE = (OPTIMAL, MAX_ITERS, DEADLINE)
+# What a plan says when the deadline came before any iteration of its method.
+BEFORE_FIRST_ITERATION = "deadline before the first iteration: the best feasible start"
 SDP_SOLVERS = ("ipm", "clarabel")
 
 
@@ -96,6 +98,8 @@ class PlanResult:
 
 def _finish(problem: DesignProblem, method: str, status: str, v: np.ndarray, it: int, t0: float,
             history: list[float], message: str = "", clip: bool = True) -> PlanResult:
+    if status == DEADLINE and it == 0 and not message:
+        message = BEFORE_FIRST_ITERATION
     if clip:
         v = np.clip(v, problem.constraints.lb, problem.constraints.ub)
     return PlanResult(method, status, problem.inputs(v).copy(), problem.states(v),
@@ -161,8 +165,7 @@ def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray]
             return fallback(problem, method, INFEASIBLE,
                             f"no plan satisfies the constraints (HiGHS: {status})", t0)
         if past(deadline):
-            return _finish(problem, method, DEADLINE, v, 0, t0, [problem.objective(v)],
-                           "deadline before the first iteration: the best feasible start")
+            return _finish(problem, method, DEADLINE, v, 0, t0, [problem.objective(v)])
         if method == "sdp":
             return _ccp_sdp(problem, v, max_iters or 10, tol, t0, deadline, sdp_solver)
         if method == "lp":
