@@ -90,6 +90,12 @@ class TraceInverseIPM:
 
     cons: the problem's :class:`LinearConstraints`; lazy rows join when a solution violates
     them and stay for later solves (the active set is shared across CCP iterations).
+
+    At status ``optimal`` the relative dual, primal and equality residuals and the relative gap
+    are at most tol, so tr W_hat^-1 is within about tol of its optimum (relative to its value at
+    the start); an iterate returned at a deadline met the rows to FEAS_TOL (relative) before
+    its projection onto the equalities.  Small well-conditioned problems in normalised units
+    take 5-12 iterations (test/test_ipm_contract.py holds 40 of them to at most 16).
     """
 
     def __init__(self, cons: LinearConstraints, tol: float = 1e-7, max_iters: int = 60):
