@@ -292,6 +292,16 @@ def test_the_sinusoid_start_draws_a_frequency_for_each_input():
             assert np.max(np.abs(M @ coef - x[2:] - x[:-2])) < 1e-9
             cosw.append(coef[0] / 2)
         assert np.min(np.abs(np.diff(np.sort(cosw)))) > 1e-6  # three different frequencies
+        # ... and its own phase: x = c + p sin(w t) + q cos(w t) at that w, phase atan2(q, p).
+        t = np.arange(H)
+        phases = []
+        for j, cw in enumerate(cosw):
+            w = np.arccos(cw)
+            M = np.column_stack([np.ones(H), np.sin(w * t), np.cos(w * t)])
+            _, ps, qs = np.linalg.lstsq(M, u[:, j], rcond=None)[0]
+            phases.append(np.arctan2(qs, ps))
+        gaps = np.abs(np.angle(np.exp(1j * (np.array(phases)[:, None] - np.array(phases)[None, :]))))
+        assert np.min(gaps[np.triu_indices(m, 1)]) > 1e-3, phases
 
 
 def _no_feasible_candidate(monkeypatch):
@@ -729,3 +739,23 @@ def test_onto_equalities_puts_a_point_on_a_single_equality_row_by_the_least_norm
                                atol=1e-14)
     free = _box(2, -5.0, 5.0)  # no equality: unchanged
     np.testing.assert_array_equal(TraceInverseIPM(free).onto_equalities(np.array([0.3, 0.3])), [0.3, 0.3])
+
+
+@pytest.mark.parametrize("method", ["sdp", "lp", "fw", "dopt"])
+def test_a_plan_whose_deadline_passes_right_after_its_feasible_start_is_that_start(method, monkeypatch):
+    # The clock is replaced: the deadline passes the moment a feasible start is found.
+    state = {"started": False}
+    real = ccp.feasible_start
+
+    def starting(*args, **kw):
+        out = real(*args, **kw)
+        state["started"] = True
+        return out
+
+    monkeypatch.setattr(ccp, "feasible_start", starting)
+    monkeypatch.setattr(ccp, "past", lambda deadline: deadline is not None and state["started"])
+    problem = scalar_problem(H=3)
+    res = plan_ccp(problem, method, [np.array([0.5, 0.0, -0.5])], deadline=1e18)
+    assert (res.method, res.status, res.iterations) == (method, DEADLINE, 0)
+    assert res.message == ccp.BEFORE_FIRST_ITERATION
+    assert res.history == [pytest.approx(res.objective)]

@@ -47,7 +47,7 @@ TESTS=(test/test_identification.py test/test_identification_contract.py test/tes
        test/test_properties.py)
 # test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
 DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py
-              test/test_validity.py test/test_planner_contract.py test/test_ccp_contract.py)
+              test/test_validity.py test/test_planner_contract.py test/test_ccp_contract.py test/test_ipm_contract.py)
 
 files=()
 only=()
