@@ -148,6 +148,18 @@ def test_a_single_entry_row_next_to_an_empty_row_builds_and_solves():
     np.testing.assert_allclose(v, pin, atol=1e-12)
 
 
+def test_a_problem_with_every_input_pinned_has_no_inequality_rows_and_solves():
+    # lb = ub for both inputs and no rows: nothing is left for G, the Newton system is the
+    # equalities alone, and the answer is the pin.
+    pin = np.array([0.3, -0.2])
+    cons = LinearConstraints(A_ub=np.zeros((0, 2)), b_ub=np.zeros(0), A_eq=np.zeros((0, 2)), b_eq=np.zeros(0),
+                             lb=pin.copy(), ub=pin.copy())
+    ipm = TraceInverseIPM(cons)
+    status, v = ipm.solve(np.eye(2), _diag_L(1.0, 2), np.zeros(2))
+    assert status == "optimal" and ipm.G.shape[0] == 0
+    np.testing.assert_allclose(v, pin, atol=1e-12)
+
+
 def test_a_zero_width_pair_is_an_equality_and_not_also_two_inequalities():
     # v1 + v2 <= 0.5 and -(v1 + v2) <= -0.5: no interior, so it must leave G for A_eq.  With
     # W_hat = diag(1 + v1, 1 + v2) the optimum on v1 + v2 = 0.5 is v = (0.25, 0.25).

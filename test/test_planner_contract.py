@@ -210,9 +210,12 @@ def test_column_vectors_hold_like_flat_ones():
     s = PlanSettings(horizon_steps=3, u_min=np.array([1.0, -1.0]), u_max=np.array([3.0, 1.0]),
                      delta_max=np.array([0.5, 0.25]), dt=0.1)
     flat = _invalid(2, s, np.array([5.0, 2.0]))
-    col = _invalid(2, dataclasses.replace(s, delta_max=np.array([[0.5], [0.25]])), np.array([[5.0], [2.0]]))
+    col = _invalid(2, dataclasses.replace(s, delta_max=np.array([[0.5], [0.25]])), np.array([[5.0], [2.0]]),
+                   x0=np.array([[np.nan], [0.0]]))
     np.testing.assert_allclose(flat.u, [[4.5, 1.75], [4.0, 1.5], [3.5, 1.25]])
     np.testing.assert_array_equal(col.u, flat.u)
+    np.testing.assert_array_equal(col.x, flat.x)  # x0 held for each step, (H + 1, n)
+    assert flat.x.shape == (4, 2)
     assert col.status == "invalid"
 
 

@@ -307,8 +307,9 @@ class TraceInverseIPM:
                 best_merit, best_v = merit, v
             if merit <= self.tol:
                 return OPTIMAL, v
-            if mu * p <= STALL_GAP * max(1.0, abs(f)):
+            if p and mu * p <= STALL_GAP * max(1.0, abs(f)):
                 # Complementarity is exhausted; what is left is the dual residual's floor.
+                # (Without inequality rows there is none: Newton on the equalities goes on.)
                 break
             if deadline is not None and time.perf_counter() > deadline:
                 feasible = (np.max(G @ v - h, initial=0.0) <= FEAS_TOL * h_norm
