@@ -155,9 +155,33 @@ def test_a_problem_with_every_input_pinned_has_no_inequality_rows_and_solves():
     cons = LinearConstraints(A_ub=np.zeros((0, 2)), b_ub=np.zeros(0), A_eq=np.zeros((0, 2)), b_eq=np.zeros(0),
                              lb=pin.copy(), ub=pin.copy())
     ipm = TraceInverseIPM(cons)
+    ipm.trace = []  # traced like any solve: no primal residual without rows
     status, v = ipm.solve(np.eye(2), _diag_L(1.0, 2), np.zeros(2))
     assert status == "optimal" and ipm.G.shape[0] == 0
+    assert ipm.trace and all(r_p == 0.0 for _, _, r_p, *_ in ipm.trace)
     np.testing.assert_allclose(v, pin, atol=1e-12)
+    # At a deadline before the first step the start is off its equalities: nothing to return.
+    assert TraceInverseIPM(cons).solve(np.eye(2), _diag_L(1.0, 2), np.zeros(2), -1.0) == ("deadline", None)
+
+
+@pytest.mark.parametrize("which", [0, 3])
+def test_a_newton_step_with_a_non_finite_part_is_a_numerical_error_not_a_step(which, monkeypatch):
+    # A NaN in the step of v (which = 0) or of the multipliers z (which = 3) alone must stop the
+    # IPM with status numerical_error and no iterate.
+    real = trinv._newton
+
+    def poisoned(*args):
+        step = real(*args)
+        if step is None:
+            return None
+        step = list(step)
+        step[which] = np.full_like(step[which], np.nan)
+        return tuple(step)
+
+    monkeypatch.setattr(trinv, "_newton", poisoned)
+    L = np.zeros((2, 2, 1))
+    L[0, 0, 0], L[1, 1, 0] = 1.0, -1.0
+    assert TraceInverseIPM(_box(1, -0.9, 0.9)).solve(np.eye(2), L, np.array([0.5])) == (trinv.NUMERICAL, None)
 
 
 def test_a_zero_width_pair_is_an_equality_and_not_also_two_inequalities():
@@ -771,3 +795,16 @@ def test_a_plan_whose_deadline_passes_right_after_its_feasible_start_is_that_sta
     assert (res.method, res.status, res.iterations) == (method, DEADLINE, 0)
     assert res.message == ccp.BEFORE_FIRST_ITERATION
     assert res.history == [pytest.approx(res.objective)]
+
+
+def test_the_clarabel_sdp_step_prints_nothing(capfd):
+    # `input-design ... --json` writes one JSON document to stdout; a solver's log there would
+    # corrupt it (HiGHS' start-up banner is swallowed for the same reason).
+    problem = design_problem(2, H=8)[0]
+    v = np.zeros(problem.nv)
+    C, L = problem.lmi_affine(problem.z_new(v))
+    capfd.readouterr()
+    st, v_new = SchurSDP(problem, problem.constraints).solve(C, L)
+    assert st == "optimal" and v_new is not None
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""

@@ -683,12 +683,12 @@ def test_the_settings_seed_reaches_every_solver_call(monkeypatch):
     # plan_ccp call of a planner (Frank-Wolfe, then the SDP from it; the LP) gets it.
     calls = record_plan_ccp(monkeypatch)
     fit, stats, X, U = two_state_fit()
-    for method in ("sdp", "lp"):
+    for method in ("sdp", "lp", "auto"):
         settings = PlanSettings(horizon_steps=6, u_min=-np.ones(1), u_max=np.ones(1),
                                 delta_max=np.ones(1), dt=0.1, seed=17)
         plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
     seen = [(c["method"], c["seed"]) for c in calls]
-    assert {m for m, _ in seen} >= {"fw", "sdp", "lp"}
+    assert [m for m, _ in seen] == ["fw", "sdp", "lp", "lp", "fw"]
     assert all(seed == 17 for _, seed in seen), seen
 
 

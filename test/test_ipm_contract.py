@@ -123,6 +123,27 @@ def test_an_equality_row_in_large_units_solves_like_the_same_row_in_unit_units(s
     np.testing.assert_allclose(big.A_eq @ v2, big.b_eq, rtol=1e-9, atol=1e-9 * np.abs(big.A_eq).max())
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_an_inequality_row_in_large_units_solves_like_the_same_row_in_unit_units(seed):
+    """The primal residual is measured relative to 1 + |h|: a general row a v <= b (active at
+    the optimum: the objective falls along every gain) multiplied by 1e6 is the same problem,
+    solved to the same objective.  (Its floor in floating point is ~1e-16 |h| = 1e-10 in the
+    large units, so a residual multiplied by, not divided by, 1 + |h| never gets below tol.)"""
+    rng = np.random.default_rng(seed)
+    nv = 2 + seed % 4
+    C, gain = np.diag(rng.uniform(2.5, 4.0, nv)), rng.uniform(0.5, 2.0, nv)
+    a, b = rng.uniform(0.5, 1.5, (1, nv)), np.array([0.3])
+    small = _cons(nv, -1.0, 1.0, A_ub=a, b_ub=b)
+    big = _cons(nv, -1.0, 1.0, A_ub=1e6 * a, b_ub=1e6 * b)
+    v0 = np.full(nv, -0.2)
+    L = _diag_L(gain)
+    st1, v1 = TraceInverseIPM(small).solve(C, L, v0)
+    st2, v2 = TraceInverseIPM(big).solve(C, L, v0)
+    assert st1 == st2 == "optimal"
+    assert abs(tr_inv(C, L, v1) - tr_inv(C, L, v2)) <= 1e-7 * tr_inv(C, L, v0)
+    assert float((a @ v2)[0]) == pytest.approx(0.3, abs=1e-6)  # the row is active
+
+
 class Clock:
     """A perf_counter that advances by one per call."""
 

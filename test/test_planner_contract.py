@@ -54,7 +54,8 @@ def test_violation_counts_inputs_outside_the_box_on_either_side():
 def test_design_problem_takes_text_numbers_like_the_numbers():
     # Values read from a text config ("1", "0.5") convert like np.asarray(..., float).
     spec_kw = dict(trim_return=(0,), trim_return_tol=np.zeros(1))
-    text = DesignProblem(A1, B1, 0.01, np.eye(2), ["1"], ["0.5"], scalar_spec(x_target=["0.25"], **spec_kw))
+    text = DesignProblem(A1, B1, 0.01, np.eye(2), ["1"], [["0.5"]],
+                         scalar_spec(x_target=["0.25"], u_min=["-1"], u_max=["1"], **spec_kw))
     num = DesignProblem(A1, B1, 0.01, np.eye(2), np.ones(1), np.full(1, 0.5),
                         scalar_spec(x_target=np.full(1, 0.25), **spec_kw))
     v = np.array([0.5, -0.25])
@@ -62,6 +63,9 @@ def test_design_problem_takes_text_numbers_like_the_numbers():
     np.testing.assert_array_equal(text.states(v)[:, 0], [1.0, 1.0, 0.25])
     np.testing.assert_array_equal(text.constraints.b_ub, num.constraints.b_ub)
     assert text.constraints.violation(v) == 0.0
+    # u_prev given as a column holds like the flat one: into the box [-1, 1] at the slew limit.
+    np.testing.assert_array_equal(text.hold_plan(), num.hold_plan())
+    np.testing.assert_array_equal(text.u_prev, [0.5])
 
 
 def _bad(**kw):
@@ -84,6 +88,8 @@ def _bad(**kw):
     (_bad(beta=-1.0), r"^beta must be finite and >= 0, got -1\.0$"),
     (_bad(beta=np.inf), r"^beta must be finite and >= 0, got inf$"),
     (_bad(delta_max=np.array([-0.5])), r"^delta_max must be >= 0 \(0 holds the input\), got \[-0\.5\]$"),
+    (_bad(u_min=np.ones(1), u_max=-np.ones(1)), r"^u_min > u_max: \[1\.\] > \[-1\.\]$"),
+    (_bad(u_min=["10"], u_max=["9"]), r"^u_min > u_max: \[10\.\] > \[9\.\]$"),  # numbers, not text
 ])
 def test_bad_problem_data_is_named_with_the_value_and_what_is_wrong(build, message):
     with pytest.raises(ValueError, match=message):
@@ -172,6 +178,12 @@ def test_invalid_data_with_text_settings_hold_like_the_numbers():
     np.testing.assert_array_equal(a.u, b.u)
     np.testing.assert_array_equal(a.x, b.x)
     assert a.x.dtype == float
+
+
+def test_the_hold_plan_ramps_a_last_input_outside_the_box_into_it_at_the_slew_limit():
+    # Box [-1, 1], slew 1: from 2.5 the hold is 1.5 then 1.0; from -2.5, -1.5 then -1.0.
+    for u_prev, hold in ((2.5, [1.5, 1.0]), (-2.5, [-1.5, -1.0]), (0.25, [0.25, 0.25])):
+        np.testing.assert_array_equal(make(u_prev=(u_prev,)).hold_plan(), hold)
 
 
 # -- the invalid-input safe hold ----------------------------------------------------------------
@@ -472,6 +484,26 @@ def test_a_validity_model_at_the_deadline_says_the_plan_is_unscaled():
     assert "deadline" not in timed.message and np.isfinite(timed.predicted_sigma2)
 
 
+def test_a_validity_model_chooses_among_the_settings_amplitudes_only():
+    fit, stats, X, U = two_state_fit()
+    model = _sigma2_model(X, U)
+    for amplitudes in ((0.5,), (0.25,)):
+        plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                           small_settings(validity_model="quadratic", ccp_max_iters=1,
+                                          validity_amplitudes=amplitudes), sigma2_model=model)
+        assert plan.amplitude == amplitudes[0], (amplitudes, plan.amplitude)
+
+
+@pytest.mark.parametrize("method", ["multisine", "prbs", "random"])
+def test_a_baseline_out_of_time_before_it_is_drawn_holds_and_keeps_its_name(method):
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(deadline_s=0.0))
+    assert (plan.method, plan.status) == (method, ccp.DEADLINE)
+    assert plan.message == "deadline before the baseline was drawn; holding the last input"
+    np.testing.assert_array_equal(plan.u, np.full((6, 1), U[0, -1]))
+
+
 def test_the_settings_tolerance_and_sdp_solver_reach_every_solver_call(monkeypatch):
     # ccp_tol stops every CCP stage (auto's LP and Frank-Wolfe, the SDP's Frank-Wolfe start and
     # the SDP); sdp_solver picks the SDP step's solver.
@@ -530,6 +562,17 @@ def test_a_trim_return_on_a_state_that_does_not_exist_is_named():
     with pytest.raises(ValueError) as err:
         DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.zeros(1), spec)
     assert str(err.value) == "trim_return indices (0, 5) outside 0..0"
+    one_past = dataclasses.replace(spec, trim_return=(0, 1))  # n = 1 state: index 1 is one past
+    with pytest.raises(ValueError, match=r"^trim_return indices \(0, 1\) outside 0\.\.0$"):
+        DesignProblem(A1, B1, 0.01, np.eye(2), np.zeros(1), np.zeros(1), one_past)
+
+
+def test_a_trim_return_without_a_tolerance_is_exact():
+    exact = make(H=3, trim_return=(0,), trim_return_tol=None, x_target=np.full(1, 0.25))
+    zero = make(H=3, trim_return=(0,), trim_return_tol=np.zeros(1), x_target=np.full(1, 0.25))
+    assert np.all(np.isfinite(exact.constraints.b_ub))
+    np.testing.assert_array_equal(exact.constraints.b_ub, zero.constraints.b_ub)
+    np.testing.assert_array_equal(exact.constraints.A_ub, zero.constraints.A_ub)
 
 
 def test_every_constraint_row_has_a_label_naming_its_kind():
@@ -637,3 +680,14 @@ def test_a_baseline_plan_reports_the_time_it_took(method):
     t0 = time.perf_counter()
     plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
     assert 0.0 < plan.solve_time_s <= time.perf_counter() - t0
+
+
+def test_a_multisine_whose_phase_search_the_deadline_cuts_says_deadline(monkeypatch):
+    # The clock is replaced: there is time to start the baseline, none once it is drawn.
+    checks = []
+    monkeypatch.setattr(planner, "past", lambda deadline: bool(checks.append(deadline)) or len(checks) > 1)
+    fit, stats, X, U = two_state_fit()
+    plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                       small_settings(deadline_s=3600.0))
+    assert plan.status == ccp.DEADLINE and len(checks) == 2
+    assert np.all(np.abs(plan.u) <= 1.0) and np.isfinite(plan.objective)

@@ -14,7 +14,7 @@ The plan appends H columns ``z_t = [x_t; u_t]``, t = 0..H-1, to the data, so the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -126,14 +126,18 @@ class DesignProblem:
             raise ValueError(f"sigma2 must be positive and finite, got {self.sigma2}")
         if self.W_past.shape != (self.d, self.d):
             raise ValueError(f"W_past is {self.W_past.shape}, expected ({self.d}, {self.d})")
+        numbers = {}
         for name, arr, size in (("x0", self.x0, n), ("u_prev", self.u_prev, m),
                                 ("u_min", s.u_min, m), ("u_max", s.u_max, m),
                                 ("delta_max", s.delta_max, m)):
-            arr = np.asarray(arr, float).reshape(-1)
+            arr = numbers[name] = np.asarray(arr, float).reshape(-1)
             if arr.size != size:
                 raise ValueError(f"{name} has {arr.size} values, expected {size}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} must be finite, got {arr}")
+        # The limits as the numbers they were checked as (text from a config compares and clips
+        # as text otherwise: "10" < "9").
+        self.spec = s = replace(s, u_min=numbers["u_min"], u_max=numbers["u_max"], delta_max=numbers["delta_max"])
         for name, arr in (("A", self.A), ("B", self.B), ("W_past", self.W_past)):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} contains NaN/inf")
