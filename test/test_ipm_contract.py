@@ -15,6 +15,7 @@ import types
 
 import numpy as np
 import pytest
+from test_ccp_contract import Clock
 
 from input_design_ros.design import trinv
 from input_design_ros.design.problem import LinearConstraints
@@ -142,17 +143,6 @@ def test_an_inequality_row_in_large_units_solves_like_the_same_row_in_unit_units
     assert st1 == st2 == "optimal"
     assert abs(tr_inv(C, L, v1) - tr_inv(C, L, v2)) <= 1e-7 * tr_inv(C, L, v0)
     assert float((a @ v2)[0]) == pytest.approx(0.3, abs=1e-6)  # the row is active
-
-
-class Clock:
-    """A perf_counter that advances by one per call."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def perf_counter(self):
-        self.now += 1.0
-        return self.now
 
 
 def test_a_deadline_iterate_is_returned_only_if_it_met_the_equality_rows_to_feas_tol(monkeypatch):

@@ -334,36 +334,24 @@ def test_the_reference_sdp_starts_from_the_sinusoid_alone_and_the_others_from_th
     assert calls[0][0] == first and len(calls[0][1]) == n_starts
 
 
-def test_an_sdp_whose_frank_wolfe_start_runs_out_of_time_is_still_the_sdp(monkeypatch):
-    fit, stats, X, U = two_state_fit()
-    real = planner.plan_ccp
-
-    def fw_out_of_time(problem, method, *a, **k):
-        res = real(problem, method, *a, **k)
-        if method == "fw":
-            res.status = ccp.DEADLINE
-        return res
-
-    monkeypatch.setattr(planner, "plan_ccp", fw_out_of_time)
-    plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
-    assert plan.method == "sdp" and plan.status == ccp.DEADLINE
-
-
-def test_an_auto_plan_whose_lp_runs_out_of_time_is_still_auto(monkeypatch):
+@pytest.mark.parametrize("method, first, stages", [("sdp", "fw", ["fw"]), ("auto", "lp", ["lp"])])
+def test_a_planner_whose_first_stage_runs_out_of_time_keeps_its_name(method, first, stages, monkeypatch):
+    # The SDP's Frank-Wolfe start, auto's LP: out of time, that stage's best is the plan, under
+    # the planner's own name, and no later stage runs.
     fit, stats, X, U = two_state_fit()
     real, methods = planner.plan_ccp, []
 
-    def lp_out_of_time(problem, method, *a, **k):
-        methods.append(method)
-        res = real(problem, method, *a, **k)
-        if method == "lp":
+    def out_of_time(problem, stage, *a, **k):
+        methods.append(stage)
+        res = real(problem, stage, *a, **k)
+        if stage == first:
             res.status = ccp.DEADLINE
         return res
 
-    monkeypatch.setattr(planner, "plan_ccp", lp_out_of_time)
-    plan = plan_inputs("auto", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
-    assert (plan.method, plan.status) == ("auto", ccp.DEADLINE)
-    assert methods == ["lp"]  # no time for Frank-Wolfe: the LP's best is the plan
+    monkeypatch.setattr(planner, "plan_ccp", out_of_time)
+    plan = plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert (plan.method, plan.status) == (method, ccp.DEADLINE)
+    assert methods == stages
 
 
 def test_an_sdp_starts_where_its_frank_wolfe_start_ended(monkeypatch):
