@@ -808,3 +808,24 @@ def test_the_clarabel_sdp_step_prints_nothing(capfd):
     assert st == "optimal" and v_new is not None
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_a_candidate_outside_the_box_is_clipped_into_it_before_it_is_judged():
+    # Box [-1, 1], slew limit 2 from 0: each candidate is feasible once clipped (steps of at
+    # most 1.2), so it is the start (not an LP point).
+    problem = scalar_problem(H=3)
+    for c, start in (([-1.5, 0.2, 0.4], [-1.0, 0.2, 0.4]), ([0.3, 1.5, 0.6], [0.3, 1.0, 0.6])):
+        status, v = feasible_start(problem, LazyLP(problem.constraints), [c])
+        assert status == "optimal"
+        np.testing.assert_array_equal(v, start)
+
+
+def test_frank_wolfe_keeps_its_iterate_when_the_lp_vertex_breaks_the_rows(monkeypatch):
+    # HiGHS outside its tolerance (a vertex 0.5 outside the box, replaced): every iterate so far
+    # is feasible, so Frank-Wolfe stops with the last one as its plan.
+    problem = scalar_problem(H=3)
+    v0 = np.array([0.5, 0.0, -0.5])
+    monkeypatch.setattr(LazyLP, "solve", lambda self, cost, deadline=None: ("optimal", np.full(3, 1.5)))
+    res = frank_wolfe(problem, LazyLP(problem.constraints), v0, 5, 1e-6, 0.0)
+    np.testing.assert_array_equal(res.u.reshape(-1), v0)
+    assert res.iterations == 1 and res.history == [pytest.approx(problem.objective(v0))]

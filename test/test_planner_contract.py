@@ -494,14 +494,18 @@ def test_a_baseline_out_of_time_before_it_is_drawn_holds_and_keeps_its_name(meth
 
 def test_the_settings_tolerance_and_sdp_solver_reach_every_solver_call(monkeypatch):
     # ccp_tol stops every CCP stage (auto's LP and Frank-Wolfe, the SDP's Frank-Wolfe start and
-    # the SDP); sdp_solver picks the SDP step's solver.
+    # the SDP); ccp_max_iters caps each but the SDP's Frank-Wolfe start (it runs to its own
+    # cap); every stage starts from the baseline starts (auto's Frank-Wolfe also from the LP's
+    # plan); sdp_solver picks the SDP step's solver.
     calls = record_plan_ccp(monkeypatch)
     fit, stats, X, U = two_state_fit()
-    settings = small_settings(ccp_tol=3e-4, ccp_max_iters=1, sdp_solver="clarabel")
+    settings = small_settings(ccp_tol=3e-4, ccp_max_iters=2, sdp_solver="clarabel")
     for method in ("auto", "sdp"):
         plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
     assert [c["method"] for c in calls] == ["lp", "fw", "fw", "sdp"]
     assert all(c["tol"] == 3e-4 for c in calls), [c["tol"] for c in calls]
+    assert [c["max_iters"] for c in calls] == [2, 2, None, 2]
+    assert [len(c["init"]) for c in calls] == [2, 3, 2, 1]  # prbs and random; + the LP plan; FW's plan
     assert calls[-1]["sdp_solver"] == "clarabel"
 
 
