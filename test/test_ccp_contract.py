@@ -126,13 +126,13 @@ def test_pairs_pairs_duplicated_rows_and_gives_the_same_pairs_every_time():
     a = rng.normal(size=5)
     rest = rng.normal(size=(30, 5))
     A = np.vstack([a, a, -a, -a] + [r for row in rest for r in (row, -row)])
-    i, j = _pairs(A, np.zeros(A.shape[0]))
+    i, j = _pairs(A)
     assert i.size == 2 + 30
     assert np.unique(np.concatenate([i, j])).size == A.shape[0]  # every row in one pair
     for p, q in zip(i, j):
         np.testing.assert_array_equal(A[q], -A[p])
     for _ in range(3):
-        i2, j2 = _pairs(A, np.zeros(A.shape[0]))
+        i2, j2 = _pairs(A)
         np.testing.assert_array_equal(i2, i)
         np.testing.assert_array_equal(j2, j)
 
@@ -829,3 +829,69 @@ def test_frank_wolfe_keeps_its_iterate_when_the_lp_vertex_breaks_the_rows(monkey
     res = frank_wolfe(problem, LazyLP(problem.constraints), v0, 5, 1e-6, 0.0)
     np.testing.assert_array_equal(res.u.reshape(-1), v0)
     assert res.iterations == 1 and res.history == [pytest.approx(problem.objective(v0))]
+
+
+def test_the_lp_prints_nothing(capfd):
+    # As the Clarabel step: HiGHS' log on stdout would corrupt `--json` output.
+    cons = scalar_problem(H=3).constraints
+    capfd.readouterr()
+    assert LinearProgram(cons).solve(np.array([1.0, -2.0, 3.0]))[0] == "optimal"
+    assert capfd.readouterr() == ("", "")
+
+
+@pytest.mark.parametrize("criterion", ["fw", "dopt"])
+def test_frank_wolfe_gives_its_lp_the_gradient_of_its_criterion(criterion, monkeypatch):
+    # The LP's cost at each iterate is the gradient of the criterion in v (A: sigma2 tr W^-1,
+    # D: -log det W of W = W_past + Zn Zn^T), checked by central differences.
+    problem = design_problem(4, H=6)[0]
+    seen = []
+    real = LazyLP.solve
+
+    def spy(self, cost, deadline=None):
+        seen.append(np.array(cost, float))
+        return real(self, cost, deadline)
+
+    monkeypatch.setattr(LazyLP, "solve", spy)
+    lp = LazyLP(problem.constraints)
+    _, v0 = feasible_start(problem, lp, [sinusoid_start(problem, np.random.default_rng(1))])
+
+    def crit(v):
+        Zn = problem.z_new(v)
+        W = problem.W_past + Zn @ Zn.T
+        if criterion == "fw":
+            return problem.sigma2 * float(np.trace(np.linalg.inv(W)))
+        return -float(np.linalg.slogdet(W)[1])
+
+    frank_wolfe(problem, lp, v0, 1, 0.0, 0.0, criterion=criterion)
+    h = 1e-6
+    numeric = np.array([(crit(v0 + h * e) - crit(v0 - h * e)) / (2 * h) for e in np.eye(problem.nv)])
+    np.testing.assert_allclose(seen[0], numeric, rtol=1e-5, atol=1e-7 * np.abs(numeric).max())
+
+
+def test_an_lp_whose_every_iterate_leaves_w_singular_keeps_its_start_and_says_so(monkeypatch):
+    # The objective (replaced) is inf at every LP iterate: no iterate is kept, the start is.
+    problem = scalar_problem(H=3)
+    v0 = np.array([0.5, 0.0, -0.5])
+    f0 = problem.objective(v0)
+    monkeypatch.setattr(problem, "objective", lambda v: f0 if np.array_equal(v, v0) else np.inf)
+    res = ccp._ccp_lp(problem, LazyLP(problem.constraints), v0, 2, 1e-3, 0.0, None)
+    np.testing.assert_array_equal(res.u.reshape(-1), v0)
+    assert res.message == "no LP iterate gave a non-singular information matrix"
+
+
+def test_an_sdp_whose_later_step_fails_ends_optimal_at_its_last_iterate(monkeypatch):
+    # The first SDP step succeeds, the second (replaced) fails: the first step's iterate is the
+    # plan, converged as far as the solver could take it.
+    problem = design_problem(2, H=8)[0]
+    real, steps = SDPStep.solve, []
+
+    def second_fails(self, v, deadline):
+        if steps:
+            return "numerical_error", None
+        steps.append(real(self, v, deadline))
+        return steps[0]
+
+    monkeypatch.setattr(SDPStep, "solve", second_fails)
+    res = plan_ccp(problem, "sdp", max_iters=5, tol=0.0)
+    assert (res.status, res.iterations) == ("optimal", 2)
+    np.testing.assert_allclose(res.u.reshape(-1), np.clip(steps[0][1], problem.constraints.lb, problem.constraints.ub))

@@ -193,13 +193,13 @@ def test_pairs_finds_each_row_and_its_exact_negative():
     rng = np.random.default_rng(5)
     r = rng.normal(size=(4, 6))
     A = np.vstack([r[0], r[1], -r[0], r[2], -r[1], r[3], -1.0000001 * r[3]])  # the last: not exact
-    i, j = _pairs(A, np.zeros(A.shape[0]))
+    i, j = _pairs(A)
     found = {frozenset(p) for p in zip(i.tolist(), j.tolist())}
     assert found == {frozenset((0, 2)), frozenset((1, 4))}
     for a, b in zip(i, j):
         np.testing.assert_array_equal(A[b], -A[a])
     assert i.dtype.kind == j.dtype.kind == "i"
-    for empty in (*_pairs(np.zeros((0, 3)), np.zeros(0)), *_pairs(r, np.zeros(4))):  # no rows; no pairs
+    for empty in (*_pairs(np.zeros((0, 3))), *_pairs(r)):  # no rows; no pairs
         assert empty.size == 0 and empty.dtype.kind == "i"  # usable as (empty) indices
 
 

@@ -89,6 +89,7 @@ def _bad(**kw):
     (_bad(beta=np.inf), r"^beta must be finite and >= 0, got inf$"),
     (_bad(delta_max=np.array([-0.5])), r"^delta_max must be >= 0 \(0 holds the input\), got \[-0\.5\]$"),
     (_bad(u_min=np.ones(1), u_max=-np.ones(1)), r"^u_min > u_max: \[1\.\] > \[-1\.\]$"),
+    (_bad(H=0), r"^horizon must be at least 1 step, got 0$"),
     (_bad(u_min=["10"], u_max=["9"]), r"^u_min > u_max: \[10\.\] > \[9\.\]$"),  # numbers, not text
 ])
 def test_bad_problem_data_is_named_with_the_value_and_what_is_wrong(build, message):
@@ -500,12 +501,12 @@ def test_the_settings_tolerance_and_sdp_solver_reach_every_solver_call(monkeypat
     calls = record_plan_ccp(monkeypatch)
     fit, stats, X, U = two_state_fit()
     settings = small_settings(ccp_tol=3e-4, ccp_max_iters=2, sdp_solver="clarabel")
-    for method in ("auto", "sdp"):
+    for method in ("auto", "sdp", "lp"):
         plan_inputs(method, fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], settings)
-    assert [c["method"] for c in calls] == ["lp", "fw", "fw", "sdp"]
+    assert [c["method"] for c in calls] == ["lp", "fw", "fw", "sdp", "lp"]
     assert all(c["tol"] == 3e-4 for c in calls), [c["tol"] for c in calls]
-    assert [c["max_iters"] for c in calls] == [2, 2, None, 2]
-    assert [len(c["init"]) for c in calls] == [2, 3, 2, 1]  # prbs and random; + the LP plan; FW's plan
+    assert [c["max_iters"] for c in calls] == [2, 2, None, 2, 2]
+    assert [len(c["init"]) for c in calls] == [2, 3, 2, 1, 2]  # prbs and random; + the LP plan; FW's plan
     assert calls[-1]["sdp_solver"] == "clarabel"
 
 
@@ -607,11 +608,52 @@ def test_a_multisine_plan_uses_the_whole_input_box():
     assert np.max(np.abs(plan.u + 0.5)) == pytest.approx(1.5, abs=1e-9)
 
 
-def test_an_invalid_plan_carries_the_method_asked_for():
+def test_an_invalid_plan_carries_the_method_asked_for_and_the_time_it_took():
     fit, stats, X, U = two_state_fit()
     settings = PlanSettings(horizon_steps=3, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1)
+    t0 = time.perf_counter()
     plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), np.array([np.nan, 0.0]), U[:, -1], settings)
     assert (plan.status, plan.method) == ("invalid", "lp")
+    assert 0.0 < plan.solve_time_s <= time.perf_counter() - t0
+
+
+def test_a_slew_limit_of_the_wrong_size_still_gets_a_safe_hold_inside_the_box():
+    # delta_max has 3 values for 2 inputs: no usable slew limit, so each input goes straight
+    # into its box ([1, 3]: 5 -> 3, 2 stays) and is held there.
+    s = PlanSettings(horizon_steps=3, u_min=np.array([1.0, 1.0]), u_max=np.array([3.0, 3.0]),
+                     delta_max=np.array([0.5, 0.5, 0.5]), dt=0.1)
+    plan = _invalid(2, s, np.array([5.0, 2.0]))
+    assert plan.status == "invalid"
+    np.testing.assert_array_equal(plan.u, np.tile([3.0, 2.0], (3, 1)))
+
+
+def test_an_inverted_input_box_holds_the_last_input_even_above_the_box():
+    # u_min 2 > u_max 1: no command is inside the box, so the only safe one is the last (1.5).
+    fit, stats, X, U = two_state_fit()
+    s = dataclasses.replace(small_settings(), u_min=np.array([2.0]), u_max=np.array([1.0]))
+    for u_prev in (1.5, 0.3):
+        plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], np.array([u_prev]), s)
+        assert plan.status == "infeasible" and not plan.feasible
+        np.testing.assert_array_equal(plan.u, np.full((6, 1), u_prev))
+
+
+def test_an_sdp_whose_frank_wolfe_start_fails_starts_from_the_baseline_starts(monkeypatch):
+    calls = record_plan_ccp(monkeypatch)
+    real = planner.plan_ccp
+
+    def fw_fails(problem, method, *a, **k):
+        res = real(problem, method, *a, **k)
+        if method == "fw":
+            res.status = ccp.SOLVER_ERROR
+        return res
+
+    monkeypatch.setattr(planner, "plan_ccp", fw_fails)
+    fit, stats, X, U = two_state_fit()
+    plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1], small_settings())
+    assert [c["method"] for c in calls] == ["fw", "sdp"]
+    assert len(calls[1]["init"]) == 2  # prbs and random, not the failed start
+    for a, b in zip(calls[1]["init"], calls[0]["init"]):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_a_terminal_input_hold_over_two_steps_holds_the_second_at_the_first():

@@ -63,7 +63,7 @@ WOODBURY_RESIDUAL = 1e-9
 FEAS_TOL = 1e-9  # a deadline iterate is returned only if it meets the rows to this (relative)
 
 
-def _pairs(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _pairs(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (i, j) of rows with A_j = -A_i exactly (both as given)."""
     if A.shape[0] == 0:
         return np.zeros(0, int), np.zeros(0, int)
@@ -117,7 +117,7 @@ class TraceInverseIPM:
         cons, nv = self.cons, self.nv
         rows = np.flatnonzero(self.active)
         A, b = cons.A_ub[rows], cons.b_ub[rows]
-        i, j = _pairs(A, b)
+        i, j = _pairs(A)
         width = b[i] + b[j]
         flat = width <= PAIR_WIDTH * (1.0 + np.abs(b[i]) + np.abs(b[j]))
         eq_rows = [cons.A_eq, A[i[flat]]]
