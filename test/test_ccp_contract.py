@@ -856,11 +856,10 @@ def test_frank_wolfe_gives_its_lp_the_gradient_of_its_criterion(criterion, monke
     _, v0 = feasible_start(problem, lp, [sinusoid_start(problem, np.random.default_rng(1))])
 
     def crit(v):
-        Zn = problem.z_new(v)
-        W = problem.W_past + Zn @ Zn.T
         if criterion == "fw":
-            return problem.sigma2 * float(np.trace(np.linalg.inv(W)))
-        return -float(np.linalg.slogdet(W)[1])
+            return true_objective(problem, v)
+        Zn = problem.z_new(v)
+        return -float(np.linalg.slogdet(problem.W_past + Zn @ Zn.T)[1])
 
     frank_wolfe(problem, lp, v0, 1, 0.0, 0.0, criterion=criterion)
     h = 1e-6

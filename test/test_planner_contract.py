@@ -719,7 +719,12 @@ def test_a_baseline_plan_reports_the_time_it_took(method):
 def test_a_multisine_whose_phase_search_the_deadline_cuts_says_deadline(monkeypatch):
     # The clock is replaced: there is time to start the baseline, none once it is drawn.
     checks = []
-    monkeypatch.setattr(planner, "past", lambda deadline: bool(checks.append(deadline)) or len(checks) > 1)
+
+    def past(deadline):
+        checks.append(deadline)
+        return len(checks) > 1  # the check before drawing: time left; every later one: none
+
+    monkeypatch.setattr(planner, "past", past)
     fit, stats, X, U = two_state_fit()
     plan = plan_inputs("multisine", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
                        small_settings(deadline_s=3600.0))

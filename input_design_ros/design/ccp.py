@@ -133,12 +133,12 @@ def sinusoid_start(problem: DesignProblem, rng: np.random.Generator) -> np.ndarr
     """The reference's start: one sinusoid per input with random amplitude and frequency."""
     s = problem.spec
     H, m = problem.H, problem.m
-    half = 0.5 * (np.asarray(s.u_max) - np.asarray(s.u_min))
-    mid = 0.5 * (np.asarray(s.u_max) + np.asarray(s.u_min))
+    half = 0.5 * (s.u_max - s.u_min)
+    mid = 0.5 * (s.u_max + s.u_min)
     t = np.arange(H)[:, None]
     amp = rng.uniform(0.3, 1.0, m) * half
     # Fastest frequency the slew limit allows at this amplitude: 2 pi f A <= delta.
-    f_cap = np.asarray(s.delta_max) / (2 * np.pi * np.maximum(amp, 1e-12))
+    f_cap = s.delta_max / (2 * np.pi * np.maximum(amp, 1e-12))
     freq = rng.uniform(0.2, 1.0, m) * np.minimum(f_cap, 0.5)
     u = mid + amp * np.sin(2 * np.pi * freq * t + rng.uniform(0, 2 * np.pi, m))
     return ramp_feasible(u, problem.u_prev, s.u_min, s.u_max, s.delta_max).reshape(-1)

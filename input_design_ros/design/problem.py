@@ -102,7 +102,10 @@ class DesignProblem:
         self.W_past = np.array(W_past, dtype=float)
         self.x0 = np.asarray(x0, float).reshape(-1)
         self.u_prev = np.asarray(u_prev, float).reshape(-1)
-        self.spec = spec
+        # The limits as numbers, flat (text from a config compares and clips as text otherwise:
+        # "10" < "9"); _validate checks their sizes and values.
+        self.spec = replace(spec, **{k: np.asarray(getattr(spec, k), float).reshape(-1)
+                                     for k in ("u_min", "u_max", "delta_max")})
         self._validate()
         self.nv = self.H * self.m
         self.Phi, self.G = self._prediction()
@@ -126,18 +129,13 @@ class DesignProblem:
             raise ValueError(f"sigma2 must be positive and finite, got {self.sigma2}")
         if self.W_past.shape != (self.d, self.d):
             raise ValueError(f"W_past is {self.W_past.shape}, expected ({self.d}, {self.d})")
-        numbers = {}
         for name, arr, size in (("x0", self.x0, n), ("u_prev", self.u_prev, m),
                                 ("u_min", s.u_min, m), ("u_max", s.u_max, m),
                                 ("delta_max", s.delta_max, m)):
-            arr = numbers[name] = np.asarray(arr, float).reshape(-1)
             if arr.size != size:
                 raise ValueError(f"{name} has {arr.size} values, expected {size}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} must be finite, got {arr}")
-        # The limits as the numbers they were checked as (text from a config compares and clips
-        # as text otherwise: "10" < "9").
-        self.spec = s = replace(s, u_min=numbers["u_min"], u_max=numbers["u_max"], delta_max=numbers["delta_max"])
         for name, arr in (("A", self.A), ("B", self.B), ("W_past", self.W_past)):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} contains NaN/inf")
@@ -156,9 +154,9 @@ class DesignProblem:
             if not (np.all(np.isfinite(tol)) and np.all(tol >= 0) and np.all(np.isfinite(target))):
                 raise ValueError(f"trim return needs finite tolerances >= 0 and a finite target, "
                                  f"got {tol} and {target}")
-        if np.any(np.asarray(s.u_min) > np.asarray(s.u_max)):
+        if np.any(s.u_min > s.u_max):
             raise InfeasibleDesign(f"u_min > u_max: {s.u_min} > {s.u_max}")
-        if np.any(np.asarray(s.delta_max) < 0):
+        if np.any(s.delta_max < 0):
             raise ValueError(f"delta_max must be >= 0 (0 holds the input), got {s.delta_max}")
 
     def _prediction(self) -> tuple[np.ndarray, np.ndarray]:
@@ -185,9 +183,9 @@ class DesignProblem:
     def _constraints(self) -> LinearConstraints:
         s, n, m, H = self.spec, self.n, self.m, self.H
         nv = self.nv
-        u_min = np.tile(np.asarray(s.u_min, float), H)
-        u_max = np.tile(np.asarray(s.u_max, float), H)
-        delta = np.tile(np.asarray(s.delta_max, float), H)
+        u_min = np.tile(s.u_min, H)
+        u_max = np.tile(s.u_max, H)
+        delta = np.tile(s.delta_max, H)
         rows, rhs, labels, lazy = [], [], [], []
         # Slew limits, the first step measured from the last applied input.
         D = np.eye(nv) - np.eye(nv, k=-m)
@@ -290,7 +288,7 @@ class DesignProblem:
     def hold_plan(self) -> np.ndarray:
         """Hold the last input (moved into the box at the slew limit): the fallback plan."""
         target = np.clip(self.u_prev, self.spec.u_min, self.spec.u_max)
-        return ramp_to(self.u_prev, target, np.asarray(self.spec.delta_max, float), self.H).reshape(-1)
+        return ramp_to(self.u_prev, target, self.spec.delta_max, self.H).reshape(-1)
 
 
 def trace_gamma(W: np.ndarray, sigma2: float) -> float:
