@@ -58,7 +58,7 @@ def cli() -> list[str]:
 
 
 def node_command(module: str, params_file: Path | None, **overrides) -> list[str]:
-    from input_design_ros.graph import NodeSpec
+    from input_design_ros.nodes.demo_graph import NodeSpec
 
     if params_file is not None:
         return NodeSpec(module.rsplit(".", 1)[-1], module, overrides).command(params_file)

@@ -27,11 +27,11 @@ protect_stdout()
 import numpy as np  # noqa: E402
 
 from input_design_ros.config import plan_settings  # noqa: E402
-from input_design_ros.dmdc import dmdc  # noqa: E402
-from input_design_ros.epochs import fly  # noqa: E402
-from input_design_ros.experiment_cylinder import ENERGY, paper_forcing  # noqa: E402
-from input_design_ros.experiments import Scenario  # noqa: E402
-from input_design_ros.session import IdentificationSession, SessionSettings  # noqa: E402
+from input_design_ros.experiments.cylinder import ENERGY, paper_forcing  # noqa: E402
+from input_design_ros.experiments.scenarios import Scenario  # noqa: E402
+from input_design_ros.identification.dmdc import dmdc  # noqa: E402
+from input_design_ros.loop.epochs import fly  # noqa: E402
+from input_design_ros.loop.session import IdentificationSession, SessionSettings  # noqa: E402
 
 
 def strouhal(plant, units: float) -> dict:

@@ -11,7 +11,7 @@ Three sizes the project targets:
   planner within 1 s.
 
 The SDP runs with both step solvers in the same run: ``sdp*`` use the interior-point method of
-``design/trinv.py`` (the default), ``sdp*_clarabel`` the Schur SDP in Clarabel (the previous
+``design/trace_inverse_ipm.py`` (the default), ``sdp*_clarabel`` the Schur SDP in Clarabel (the previous
 path), and ``sdp_ipm_vs_clarabel`` reports the relative difference of their objectives.
 
 Each case is a seeded random stable system with process noise, flown with a slew-limited
@@ -59,7 +59,7 @@ import clarabel  # noqa: E402,F401
 IMPORTS["clarabel_s"] = time.perf_counter() - _t
 _t = time.perf_counter()
 
-from input_design_ros.design import baselines  # noqa: E402
+from input_design_ros.design import baselines, slew  # noqa: E402
 from input_design_ros.design.ccp import feasible_start, plan_ccp, sinusoid_start  # noqa: E402
 from input_design_ros.design.planner import (  # noqa: E402
     BASELINES,
@@ -69,7 +69,8 @@ from input_design_ros.design.planner import (  # noqa: E402
     plan_inputs,
 )
 from input_design_ros.design.solvers import LinearProgram  # noqa: E402
-from input_design_ros.identification import Scaling, SufficientStats  # noqa: E402
+from input_design_ros.identification.scaling import Scaling  # noqa: E402
+from input_design_ros.identification.statistics import SufficientStats  # noqa: E402
 
 IMPORTS["input_design_ros_s"] = time.perf_counter() - _t
 
@@ -125,7 +126,7 @@ class Case:
             M = rng.standard_normal((n, n))
             self.A = SPECTRAL_RADIUS * M / np.max(np.abs(np.linalg.eigvals(M)))
         self.B = 0.3 * rng.standard_normal((n, m))
-        delta = float(baselines.delta_max_from_frequency(1.0, f_max, dt))
+        delta = float(slew.delta_max_from_frequency(1.0, f_max, dt))
         self.delta_max = np.full(m, delta)
         lo, hi = -np.ones(m), np.ones(m)
         U = baselines.random_markov(k, m, self.delta_max, np.zeros(m), lo, hi, seed).T
@@ -134,7 +135,7 @@ class Case:
         for t in range(k):
             X[:, t + 1] = self.A @ X[:, t] + self.B @ U[:, t] + noise[:, t]
         self.X, self.U = X, U
-        # As epochs.py: a fixed Scaling from the initial data, statistics in its coordinates.
+        # As loop/epochs.py: a fixed Scaling from the initial data, statistics in its coordinates.
         self.scaling = Scaling.from_data(X, U)
         self.stats = SufficientStats.from_data(self.scaling.x(X), self.scaling.u(U))
         self.fit = self.stats.fit()

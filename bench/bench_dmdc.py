@@ -3,7 +3,7 @@
 Synthetic snapshots standing in for the paper's cylinder wake (n = 51,200 vorticity values,
 k = 1000 samples, one input): a few tens of latent oscillating modes (lightly damped 2 x 2
 rotations driven by the input) lifted to n states by a random orthonormal basis, plus white
-measurement noise.  Times :func:`input_design_ros.dmdc.dmdc` with ``energy=0.9`` (the paper's
+measurement noise.  Times :func:`input_design_ros.identification.dmdc.dmdc` with ``energy=0.9`` (the paper's
 setting) and with a fixed rank ``r`` (= the latent dimension, ``p = r + m``), and as the
 baseline ``numpy.linalg.svd(Z, full_matrices=False)`` of the same ``Z = [X; U]`` (only the SVD
 is timed; DMDc also needs the SVD of X', so an SVD-based DMDc costs at least this) and
@@ -27,7 +27,7 @@ protect_stdout()
 import numpy as np  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
-from input_design_ros.dmdc import dmdc  # noqa: E402
+from input_design_ros.identification.dmdc import dmdc  # noqa: E402
 
 
 def synthetic(n: int, k: int, pairs: int, noise: float, seed: int):

@@ -8,7 +8,7 @@ stops growing at r; > 0: nearly every sample has residual above ``grow_tol`` and
 it is truncated every GROW_SLACK samples - the worst case).  Each sample goes through
 ``IdentificationSession.add`` (checks, scaling, the streaming update) of a ``model: dmdc``
 session, exactly the identifier's per-sample path; ``estimate()`` (the reduced fit, O(r^3)) is
-timed separately.  Baseline, same run: batch :func:`input_design_ros.dmdc.dmdc` of the last
+timed separately.  Baseline, same run: batch :func:`input_design_ros.identification.dmdc.dmdc` of the last
 ``window`` samples - the refit a batch identifier would need per sample.
 
 Usage:  .venv/bin/python bench/bench_dmdc_online.py [--n 51200] [--samples 2000] [--memory-samples 10000]
@@ -34,8 +34,8 @@ protect_stdout()
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from input_design_ros.dmdc import dmdc  # noqa: E402
-from input_design_ros.session import DMDC, IdentificationSession, SessionSettings  # noqa: E402
+from input_design_ros.identification.dmdc import dmdc  # noqa: E402
+from input_design_ros.loop.session import DMDC, IdentificationSession, SessionSettings  # noqa: E402
 
 
 class LatentField:

@@ -23,7 +23,7 @@ protect_stdout()
 import numpy as np  # noqa: E402
 from bench_dmdc import eig_error, synthetic  # noqa: E402
 
-from input_design_ros.dmdc import dmdc  # noqa: E402
+from input_design_ros.identification.dmdc import dmdc  # noqa: E402
 
 
 def peak_mb(fn) -> float:

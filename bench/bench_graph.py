@@ -56,8 +56,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from input_design_ros.examples import two_mass_model  # noqa: E402
 from input_design_ros.nodes import messages as M  # noqa: E402
+from input_design_ros.plants.two_mass import two_mass_model  # noqa: E402
 
 BENCH = Path(__file__).resolve().parent
 LINEAR_50HZ = BENCH / "configs" / "linear_50hz.yaml"
@@ -283,10 +283,10 @@ def planner_logic_offline(samples: int = 2500, warm: int = 300) -> dict:
     EpochStreamer.on_settled (which refits the estimate every sample) - what the node does per sample
     besides the executor, message conversion and DDS."""
     from input_design_ros.config import load_params, plan_settings, resolve, session_settings, with_plant_info
-    from input_design_ros.pairing import SamplePairer
+    from input_design_ros.identification.pairing import SamplePairer
+    from input_design_ros.loop.session import IdentificationSession
+    from input_design_ros.loop.streaming import EpochStreamer
     from input_design_ros.plants.factory import make_plant, plant_info
-    from input_design_ros.session import IdentificationSession
-    from input_design_ros.streaming import EpochStreamer
 
     params = load_params(LINEAR_50HZ, node="planner")
     raw = yaml.safe_load(LINEAR_50HZ.read_text())["/**"]["ros__parameters"]["plant"]

@@ -21,7 +21,8 @@ from _util import emit, log, machine, protect_stdout, summary, timed
 protect_stdout()
 import numpy as np  # noqa: E402
 
-from input_design_ros.identification import SufficientStats, fit_least_squares  # noqa: E402
+from input_design_ros.identification.least_squares import fit_least_squares  # noqa: E402
+from input_design_ros.identification.statistics import SufficientStats  # noqa: E402
 
 N, M = 13, 4
 

@@ -43,14 +43,6 @@ try:  # as a script: bench/_util puts the checkout on sys.path
 except ImportError:  # imported from the tests, which have the package already
     pass
 
-from input_design_ros.design.ccp import (  # noqa: E402
-    DEADLINE,
-    INFEASIBLE,
-    INVALID,
-    MAX_ITERS,
-    OPTIMAL,
-    SOLVER_ERROR,
-)
 from input_design_ros.design.planner import (  # noqa: E402
     METHODS,
     PLANNERS,
@@ -58,7 +50,16 @@ from input_design_ros.design.planner import (  # noqa: E402
     plan_inputs,
     warm_up,
 )
-from input_design_ros.identification import LeastSquaresFit, Scaling  # noqa: E402
+from input_design_ros.design.status import (  # noqa: E402
+    DEADLINE,
+    INFEASIBLE,
+    INVALID,
+    MAX_ITERS,
+    OPTIMAL,
+    SOLVER_ERROR,
+)
+from input_design_ros.identification.least_squares import LeastSquaresFit  # noqa: E402
+from input_design_ros.identification.scaling import Scaling  # noqa: E402
 
 STATUSES = (OPTIMAL, MAX_ITERS, DEADLINE, INFEASIBLE, SOLVER_ERROR, INVALID)
 TOL = 1e-9  # relative tolerance on limits (data units)

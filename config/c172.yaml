@@ -20,7 +20,7 @@
     trim_return: [phi, theta]
     trim_return_tol: [0.05, 0.05]
     beta: 1.96
-    validity_model: quadratic # scale each plan by the amplitude whose predicted sigma^2 tr W^-1 is least (README)
+    validity_model: quadratic # scale each plan by the amplitude whose predicted sigma^2 tr W^-1 is least (docs/methods.md)
     method: auto
     seed: 0
     min_samples: 500          # the nodes' first fit: after the initial flight (its samples freeze the scaling)

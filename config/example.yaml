@@ -1,4 +1,4 @@
-# Built-in two-mass example (input_design_ros/examples.py): a known linear plant, so the
+# Built-in two-mass example (input_design_ros/plants/two_mass.py): a known linear plant, so the
 # experiment and the tests can score against the exact truth.  States x1, x2 [m], v1, v2 [m/s];
 # inputs f1, f2 [N].
 /**:

@@ -2,7 +2,7 @@
 # under a waypoint autopilot (14 legs of heading and +-1000 ft altitude changes, no added
 # excitation), the reference's 13 states, every signal min-max scaled to [0, 1] over the flight,
 # and each 7 s plan bounded about where it starts: surfaces +-1 deg and the throttle +-min(u, 0.5)
-# of the last input, the states in a box about the last sample.  See README "F-16, paper-faithful".
+# of the last input, the states in a box about the last sample.  See docs/experiments.md, "F-16, paper-faithful".
 /**:
   ros__parameters:
     plant:

@@ -7,7 +7,7 @@
 #     -r aircraft/state:=/rover/state -r aircraft/applied_controls:=/rover/wheels_applied \
 #     -r aircraft/controls:=/rover/wheels_cmd
 #
-# What the rover's driver must do (README, "Your own vehicle"):
+# What the rover's driver must do (docs/ros-interface.md, "Your own vehicle"):
 #   /rover/state           sensor_msgs/JointState at 1/dt, names below, SI, stamped on a steady grid
 #   /rover/wheels_applied  the torques actually applied over each sample, stamped with the sample
 #                          they start at (or remap to /rover/wheels_cmd if it applies them as sent)

@@ -1,7 +1,27 @@
-"""Informative input design for DMDc system identification (Ott, Kochenderfer, Boyd).
+"""Informative input design for DMDc system identification (Ott, Kochenderfer, Boyd), with ROS 2 nodes.
 
-The numerical core (``identification``, ``dmdc``, ``design``, ``epochs``, ``plants``) imports
-no ROS; the nodes under ``nodes/`` are thin adapters over it.
+The map, one layer per line from the top; a module imports only from the layers below it
+(test/packaging/test_layering.py checks it):
+
+- ``cli/``             ``input-design``: demo, experiment, identify / plan / export / replay / report
+- ``reports/``         figures and summaries of experiments (``experiments``, ``cylinder``) and of a bag (``bag/``)
+- ``experiments/``     the paper's batch comparisons: ``scenarios``, ``cylinder`` (the wake), ``cluster`` (Dask)
+- ``nodes/``           thin rclpy adapters: sim_bridge, identifier, planner, recorder, replay; ``demo_graph``
+- ``bag/``             rosbag2 bags on MCAP, written and read without rosbag2; ``samples``: a bag into a session
+- ``config``           params files -> typed settings, validated against the table
+- ``loop/``            ``session`` (one for every path), ``epochs`` (Algorithm 1, batch), ``streaming``
+                       (Algorithm 1, one command per sample), ``command_gate`` (a vehicle's side)
+- ``design/``          the plan: ``problem``, ``planner`` (entry point), ``ccp``, ``trace_inverse_ipm``,
+                       ``solvers``, ``baselines``, ``slew`` (the slew rule), ``bounds``, ``validity``, ``status``
+- ``identification/``  least squares, online statistics, scaling, DMDc, streaming DMDc, the pairing rule, data files
+  ``plants/``          JSBSim aircraft, linear and field plants, the two-mass example, the cylinder wake; factory
+- ``parameters``       the one table of parameters and defaults (and where the shipped params files are)
+
+Data flow: a plant's stamped states and applied inputs -> the pairing rule -> one
+``IdentificationSession`` (scaling, statistics, fit) -> the planner -> commands through the
+slew rule -> the vehicle's command gate -> the plant; every message -> a bag -> the same session
+offline.  Everything below ``nodes/`` imports no ROS (``bag/`` only inside the functions that
+decode messages).
 """
 
 __version__ = "0.1.0"

@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .design.baselines import delta_max_from_frequency
-from .design.planner import METHODS, PlanSettings
+from input_design_ros.design.planner import METHODS, PlanSettings
+from input_design_ros.design.slew import delta_max_from_frequency
+from input_design_ros.loop.session import SessionSettings
+
 from .parameters import (
     BOOL,
     BY_NAME,
@@ -34,7 +36,6 @@ from .parameters import (
     params_for,
     unknown_keys,
 )
-from .session import SessionSettings, resolve_model
 
 # What a planner or identifier must know of the vehicle; the bridge publishes exactly these keys
 # (plants.factory.plant_info) and a params file may give any of them instead.
@@ -305,7 +306,7 @@ def method_param(params: Mapping[str, Any], override: str | None = None) -> str:
 
 
 def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None = None) -> SessionSettings:
-    """Validated :class:`~input_design_ros.session.SessionSettings` from flat ``params``, with
+    """Validated :class:`~input_design_ros.loop.session.SessionSettings` from flat ``params``, with
     what the vehicle reports (``info``, e.g. the bridge's plant_info) filling the gaps."""
     p = with_plant_info(params, info)
     missing = missing_plant_info(p)
@@ -321,7 +322,7 @@ def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None =
             tuple(names), tuple(controls), _get(p, "dt"), x_trim=_vector(p, "x_trim", len(names)),
             u_trim=_vector(p, "u_trim", len(controls)), offset=_get(p, "scaling.offset"),
             min_samples=_get(p, "min_samples"), forgetting=_get(p, "forgetting"),
-            max_kept=_get(p, "max_kept_samples"), model=resolve_model(_get(p, "model"), len(names)),
+            max_kept=_get(p, "max_kept_samples"), model=_get(p, "model"),
             dmdc_energy=_get(p, "dmdc.energy"), dmdc_max_rank=_get(p, "dmdc.max_rank"),
             dmdc_grow_tol=_get(p, "dmdc.grow_tol"), quadratic_stats=_get(p, "validity_model") != "off")
     except ValueError as exc:

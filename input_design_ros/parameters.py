@@ -3,15 +3,20 @@
 Every default is written here once.  The CLI validates a ``--config`` file against this table
 (:mod:`input_design_ros.config`), and every node declares its parameters from it
 (``ParameterDescriptor`` with the description, the range and ``read_only``), so ``ros2 param
-describe`` and the README's table say the same thing as the code.  A params file may carry
+describe`` and docs/parameters.md say the same thing as the code.  A params file may carry
 keys for several nodes in one ``/**:`` section; a key no node knows is an error with the
-nearest known name.
+nearest known name.  The settings objects built in code (``PlanSettings``, ``SessionSettings``,
+``CommandGate``) take their defaults from here too, and the defaults that are derived from other
+values (the real-time deadline, the CCP iteration caps, the watchdog) are named constants beside
+the table, which the rows' descriptions quote.  No imports from the package: every layer may
+read it.
 """
 
 from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
+from pathlib import Path
 
 PLANNER = "planner"
 IDENTIFIER = "identifier"
@@ -47,6 +52,13 @@ class Param:
 
 def _p(name, kind, default, description, nodes, **kw) -> Param:
     return Param(name, kind, default, description, tuple(nodes), **kw)
+
+
+# Defaults derived from other values, for rows whose default is None or 0 (the row's text says
+# so, from these numbers; the code reads these names).
+CCP_MAX_ITERS = {"sdp": 10, "lp": 3, "fw": 30, "dopt": 30}  # ccp_max_iters unset
+DEADLINE_SHARE = 0.8  # deadline_s unset, planner node in real time: this share of an epoch (H dt)
+WATCHDOG_SAMPLES = 2  # watchdog_s 0: commands older than this many samples
 
 
 PARAMETERS: tuple[Param, ...] = (
@@ -138,7 +150,8 @@ PARAMETERS: tuple[Param, ...] = (
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),
     _p("terminal_input_hold", BOOL, False, "last planned input equals the one before", _PLAN),
-    _p("ccp_max_iters", INTEGER, None, "CCP iterations (default 10 sdp, 3 lp, 30 fw/dopt)", _PLAN, minimum=1),
+    _p("ccp_max_iters", INTEGER, None, f"CCP iterations (default {CCP_MAX_ITERS['sdp']} sdp, {CCP_MAX_ITERS['lp']} lp, "
+       f"{CCP_MAX_ITERS['fw']} fw/dopt)", _PLAN, minimum=1),
     _p("ccp_tol", DOUBLE, 1e-3, "stop when the objective improves by less than this share", _PLAN, minimum=0.0),
     _p("sdp_init", STRING, "fw", "SDP start: fw (Frank-Wolfe first), best (of the starts), sinusoid "
        "(the reference's)", _PLAN, choices=("fw", "best", "sinusoid")),
@@ -146,7 +159,8 @@ PARAMETERS: tuple[Param, ...] = (
     _p("sdp_solver", STRING, "ipm", "SDP steps: ipm (structure-exploiting interior point) or clarabel "
        "(generic SDP, the reference)", _PLAN, choices=("ipm", "clarabel")),
     _p("deadline_s", DOUBLE, None, "each plan returns within this long with its best feasible iterate "
-       "(default: the planner node uses 80 % of an epoch in real time, none in lockstep or batch) [s]",
+       f"(default: the planner node uses {DEADLINE_SHARE * 100:g} % of an epoch in real time, none in lockstep "
+       "or batch) [s]",
        _PLAN, minimum=0.0),
     _p("seed", INTEGER, 0, "seed of every random choice (plans, baselines, plant noise)",
        _PLAN + (BRIDGE,), minimum=0),
@@ -167,7 +181,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p("duration_s", DOUBLE, 0.0, "stop after this much simulated time (0: run until stopped) [s]", (BRIDGE,),
        minimum=0.0),
     _p("watchdog_s", DOUBLE, 0.0, "commands older than this hand control to the stabiliser "
-       "(0: two samples) [s]", (BRIDGE,), minimum=0.0),
+       f"(0: {WATCHDOG_SAMPLES} samples) [s]", (BRIDGE,), minimum=0.0),
     _p("lockstep_timeout_s", DOUBLE, 5.0, "lockstep: wall seconds to wait for a sample's command before "
        "the hold rule applies", (BRIDGE,), minimum=0.01),
     _p("startup_wait_s", DOUBLE, 30.0, "wall seconds to wait before the first sample for wait_for_subscribers "
@@ -232,3 +246,24 @@ def unknown_keys(keys) -> list[str]:
         near = difflib.get_close_matches(key, list(BY_NAME), n=1)
         out.append(f"unknown parameter '{key}'" + (f" (did you mean '{near[0]}'?)" if near else ""))
     return out
+
+
+# The shipped params files (config/*.yaml): beside the package in a checkout or an editable
+# install, under share/input_design_ros/config in an installed prefix (colcon, pip).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+def shipped_config(filename: str) -> Path:
+    """The shipped params file ``filename`` (``c172.yaml``, ...): from the checkout's config/,
+    else from the installed package's share directory; FileNotFoundError when neither has it."""
+    bases = [CONFIG_DIR]
+    try:
+        from ament_index_python.packages import get_package_share_directory  # ROS: only when needed
+
+        bases.append(Path(get_package_share_directory("input_design_ros")) / "config")
+    except Exception:  # not installed in an ament prefix: only the checkout's config/
+        pass
+    for base in bases:
+        if (base / filename).exists():
+            return base / filename
+    raise FileNotFoundError(f"no shipped params file {filename} (looked in {', '.join(str(b) for b in bases)})")

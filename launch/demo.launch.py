@@ -3,7 +3,7 @@
     ros2 launch input_design_ros demo.launch.py                       # c172, real time, 120 s
     ros2 launch input_design_ros demo.launch.py aircraft:=f16 fast:=true duration:=300 method:=sdp
 
-The node list comes from input_design_ros.graph.demo_graph, which the `input-design demo`
+The node list comes from input_design_ros.nodes.demo_graph.demo_graph, which the `input-design demo`
 command uses too, so the two cannot drift apart.  The flight ends when the bridge's
 duration is over; launch then shuts the graph down (SIGINT to every node: the recorder closes
 its bag with everything it received).
@@ -20,7 +20,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 ARGUMENTS = {
-    "aircraft": ("c172", "the plant: c172, f16, linear or linear_field (graph.DEMO_PLANTS)"),
+    "aircraft": ("c172", "the plant: c172, f16, linear or linear_field (nodes.demo_graph.DEMO_PLANTS)"),
     "fast": ("false", "lockstep on /clock (as fast as the graph) instead of real time"),
     "duration": ("0", "simulated seconds (0: the aircraft's default)"),
     "method": ("", "planner or baseline (empty: the params file's)"),
@@ -30,12 +30,11 @@ ARGUMENTS = {
 
 
 def _graph(context):
-    from input_design_ros.commands_demo import DEFAULT_DURATION_S
-    from input_design_ros.graph import config_path, demo_graph
+    from input_design_ros.nodes.demo_graph import DEMO_PLANTS, config_path, demo_graph
 
     arg = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
     aircraft = arg["aircraft"]
-    duration = float(arg["duration"]) or DEFAULT_DURATION_S[aircraft]
+    duration = float(arg["duration"]) or DEMO_PLANTS[aircraft].duration_s
     out = Path(arg["out"] or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     specs = demo_graph(out, arg["fast"].lower() == "true", duration, int(arg["seed"]), arg["method"] or None)
     params_file = str(config_path(aircraft))

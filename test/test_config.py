@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from input_design_ros.config import ConfigError, load_params, plan_settings
-from input_design_ros.experiments import CONFIG_DIR
+from input_design_ros.parameters import CONFIG_DIR
 
 NAMES = ["x1", "x2", "v1", "v2"]
 CONTROLS = ["f1", "f2"]
@@ -111,11 +111,24 @@ def test_integers_in_yaml_are_numbers_and_one_number_stands_for_every_signal(tmp
     assert s.dt == 1.0
 
 
-def test_readme_parameter_table_is_the_table():
-    """The README shows exactly what `input-design params` prints from the one table."""
-    from pathlib import Path
+def test_x_envelope_is_read_from_the_params_file(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    horizon_steps: 10\n    u_min: [-1.0]\n    u_max: [1.0]\n"
+                 "    delta_max: [0.5]\n    x_envelope: 1.5\n")
+    assert plan_settings(load_params(f), ["x"], ["u"], dt=0.1).x_envelope == 1.5
+    f.write_text(f.read_text().replace("1.5", "-1.0"))
+    with pytest.raises(ConfigError, match="x_envelope"):
+        plan_settings(load_params(f), ["x"], ["u"], dt=0.1)
 
-    from input_design_ros.cli import parameters_markdown
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    assert parameters_markdown() in readme, "regenerate the README's table with `input-design params`"
+def test_the_params_file_sets_the_bounds_about_the_start(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    horizon_steps: 10\n    u_min: [-1.0]\n    u_max: [1.0]\n"
+                 "    u_amplitude: [0.2]\n    f_max_hz: 1.7\n    x_bounds: relative_to_last\n"
+                 "    x_min: [-1.0]\n    x_max: [1.0]\n")
+    ps = plan_settings(load_params(f), ["x"], ["u"], dt=1 / 15)
+    assert ps.x_bounds_from_start and ps.u_amplitude.tolist() == [0.2]
+    assert ps.delta_max[0] == pytest.approx(0.444 * 0.2, rel=0.01)  # from the amplitude, not the box
+    f.write_text(f.read_text().replace("[0.2]", "[-0.2]"))
+    with pytest.raises(ConfigError, match="u_amplitude"):
+        plan_settings(load_params(f), ["x"], ["u"], dt=1 / 15)

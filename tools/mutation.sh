@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Mutation testing of the numerical core with mutmut (not part of CI: minutes of CPU per module).
 #
-#   tools/mutation.sh                     identification.py, dmdc.py, design/baselines.py
-#   tools/mutation.sh --with-design       ... and design/ccp.py, problem.py, planner.py, solvers.py, trinv.py
+#   tools/mutation.sh                     identification/ (least squares, checks, statistics, scaling, dmdc),
+#                                         design/baselines.py, slew.py, arguments.py
+#   tools/mutation.sh --with-design       ... and design/ccp.py, problem.py, planner.py, solvers.py,
+#                                         trace_inverse_ipm.py
 #   tools/mutation.sh FILE.py ...         only these files (paths under input_design_ros/)
 #   tools/mutation.sh --only GLOB ...     only the mutants whose names match (fnmatch; repeatable),
-#                                         e.g. --only 'input_design_ros.dmdc.*'
+#                                         e.g. --only 'input_design_ros.identification.dmdc.*'
 #   tools/mutation.sh --sample N [--seed S] FILE.py ...
 #                                         a uniform random sample of N of the generated mutants
 #                                         (of those matching --only, if given), drawn with seed S
@@ -39,15 +41,18 @@ WORK="${MUTATION_DIR:-/tmp/input-design-mutation}"
 JOBS="${MUTATION_JOBS:-1}"
 LIMIT="${MUTATION_TIMEOUT:-3600}"
 
-CORE=(identification.py dmdc.py design/baselines.py)
+CORE=(identification/checks.py identification/least_squares.py identification/statistics.py
+      identification/scaling.py identification/dmdc.py design/baselines.py design/slew.py design/arguments.py)
 # The rest of design/: joins with --with-design (or name the files); ~4,200 mutants, so see --sample.
-DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py design/trinv.py)
+DESIGN=(design/ccp.py design/problem.py design/planner.py design/solvers.py design/trace_inverse_ipm.py)
 # The fast tests that guard the core: no ROS graph, no JSBSim, no CLI subprocesses.
-TESTS=(test/test_identification.py test/test_identification_contract.py test/test_dmdc.py test/test_dmdc_randomized.py test/test_baselines.py test/test_baselines_contract.py test/test_session.py
-       test/test_properties.py)
-# test_fuzz_design.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
-DESIGN_TESTS=(test/test_design.py test/test_design_contract.py test/test_design_solver.py test/test_relative_bounds.py test/test_envelope.py
-              test/test_validity.py test/test_planner_contract.py test/test_ccp_contract.py test/test_ipm_contract.py)
+TESTS=(test/identification/test_checks.py test/identification/test_least_squares.py
+       test/identification/test_statistics.py test/identification/test_scaling.py test/identification/test_dmdc.py
+       test/identification/test_dmdc_randomized.py test/design/test_baselines.py test/design/test_slew.py
+       test/design/test_arguments.py test/loop/test_session.py)
+# test/design/test_planner_fuzz.py is left out: 16 s a run, and it checks deadlines (tracing slows it).
+DESIGN_TESTS=(test/design/test_problem.py test/design/test_solvers.py test/design/test_trace_inverse_ipm.py
+              test/design/test_ccp.py test/design/test_planner.py test/design/test_bounds.py test/design/test_validity.py)
 
 files=()
 only=()
@@ -60,7 +65,7 @@ while [[ $# -gt 0 ]]; do
     --only) only+=("$2"); shift ;;
     --sample) sample="$2"; shift ;;
     --seed) seed="$2"; shift ;;
-    -h|--help) sed -n 2,31p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,35p "$0"; exit 0 ;;
     *) files+=("$1") ;;
   esac
   shift

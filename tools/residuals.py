@@ -27,10 +27,10 @@ import warnings
 
 import numpy as np
 
-from input_design_ros.epochs import plant_session_settings
-from input_design_ros.experiments import Scenario
+from input_design_ros.experiments.scenarios import Scenario
+from input_design_ros.loop.epochs import plant_session_settings
+from input_design_ros.loop.session import IdentificationSession
 from input_design_ros.plants.jsbsim_truth import TruthError
-from input_design_ros.session import IdentificationSession
 
 AMPLITUDES = (1.0, 0.5, 0.25)
 # JSBSim properties that would be states of a "state-complete" F-16 if the linear model missed them.

@@ -24,9 +24,9 @@ import warnings
 import numpy as np
 
 from input_design_ros.design.planner import baseline_inputs
-from input_design_ros.epochs import fly, plant_session_settings
-from input_design_ros.experiments import Scenario, _score
-from input_design_ros.session import IdentificationSession
+from input_design_ros.experiments.scenarios import Scenario, _score
+from input_design_ros.loop.epochs import fly, plant_session_settings
+from input_design_ros.loop.session import IdentificationSession
 
 
 def run(scenario_name: str, seed: int, shares: list[float]) -> dict:

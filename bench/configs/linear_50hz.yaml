@@ -1,4 +1,4 @@
-# bench/bench_graph.py: the built-in two-mass system (input_design_ros/examples.py) re-discretised
+# bench/bench_graph.py: the built-in two-mass system (input_design_ros/plants/two_mass.py) re-discretised
 # by zero-order hold at dt = 0.02 s (50 Hz): A, B = two_mass_model(0.02), flat row-major (the bench
 # checks they still equal it).  States x1, x2 [m], v1, v2 [m/s]; inputs f1, f2 [N].
 /**:

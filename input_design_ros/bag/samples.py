@@ -1,9 +1,10 @@
 """A recorded flight back into identification samples - the identifier node's path, offline.
 
 The state and input topics of a bag go, in log-time order, through the same
-:func:`~input_design_ros.pairing.select` and :class:`~input_design_ros.pairing.SamplePairer`
-the nodes use (the log time standing for the node's clock) into the same
-:class:`~input_design_ros.session.IdentificationSession`; the signals, trim and limits come
+:func:`~input_design_ros.identification.pairing.select` and
+:class:`~input_design_ros.identification.pairing.SamplePairer` the nodes use (the log time standing
+for the node's clock) into the same
+:class:`~input_design_ros.loop.session.IdentificationSession`; the signals, trim and limits come
 from the params file where it gives them and from the bag's recorded ``aircraft/plant_info``
 otherwise.  So ``identify BAG`` reaches the estimate the identifier published live.
 A field plant's bag (its plant_info reports a ``field_shape``) is read from its images on
@@ -22,11 +23,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..config import resolve, session_settings, with_plant_info
-from ..fields import field_shape, image_values, with_field_names
-from ..pairing import SampleFeed, SamplePairer, Settled
-from ..parameters import IDENTIFIER
-from ..session import IdentificationSession
+from input_design_ros.config import resolve, session_settings, with_plant_info
+from input_design_ros.identification.pairing import SampleFeed, SamplePairer, Settled
+from input_design_ros.loop.session import IdentificationSession
+from input_design_ros.parameters import IDENTIFIER
+from input_design_ros.plants.fields import field_shape, image_values, with_field_names
+
 from .errors import BagError
 from .reader import BagReader, decode
 

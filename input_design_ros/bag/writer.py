@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .. import __version__
 from .errors import BagError, BagExistsError, BagWriteError
 from .metadata import BagInfo, FileRecord, TopicRecord, serialized_metadata, write_metadata_file
 from .msgdefs import canonical_type_name, full_definition, hash_to_str
@@ -328,7 +329,6 @@ class BagWriter:
     def _open_file(self) -> None:
         from mcap.writer import IndexType, Writer
 
-        from .. import __version__
 
         name = f"{self._name}_{len(self._info.files)}.mcap"
         self._disk = _DiskFile(self.path / name)

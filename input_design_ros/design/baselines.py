@@ -1,4 +1,4 @@
-"""Honest baselines the informative-input planners are compared against.
+"""The baseline signals the informative-input planners are compared against (and may start from).
 
 Everything here is pure numpy/scipy (no ROS, no solver) and deterministic given ``seed``
 (``np.random.default_rng(seed)``).
@@ -16,13 +16,13 @@ Conventions shared by every function
   ``|u[0] - u_prev| <= delta_max``, ``|u[t+1] - u[t]| <= delta_max`` (to rounding, ~1e-15).
   The one case where both cannot hold is ``u_prev`` farther than ``delta_max`` outside the box:
   then the slew limit wins (an actuator cannot jump), the sequence ramps into the box at the slew
-  limit and is inside it from then on; :func:`ramp_feasible` documents this and warns.
+  limit and is inside it from then on; :func:`~input_design_ros.design.slew.ramp_feasible` documents this
+  and warns.
 
 Contents
 --------
-- :func:`delta_max_from_frequency` -- the reference's slew limit from the highest multisine frequency.
-- :func:`relative_peak_factor`, :func:`max_step` -- Morelli's figures of merit.
-- :func:`ramp_feasible` -- make any desired sequence feasible (clip + sequential rate limit).
+- :func:`relative_peak_factor` -- Morelli's figure of merit (``max_step`` and the slew rule
+  itself, :func:`~input_design_ros.design.slew.ramp_feasible`, live in :mod:`.slew`).
 - :func:`orthogonal_multisine` -- Morelli (2021) orthogonal phase-optimised multisines.
 - :func:`random_markov` -- the reference's "random" baseline.
 - :func:`prbs` -- maximal-length PRBS with slew-limited transitions.
@@ -37,96 +37,28 @@ import math
 import time
 import warnings
 from dataclasses import dataclass
-from fractions import Fraction
 
 import numpy as np
 from scipy import optimize
 
+from .arguments import box_args, columns_arg, float_arg, int_arg, vec_arg
+from .slew import check_start, max_step, ramp_unchecked, slew_step
+
 __all__ = [
     "MultisineResult",
-    "delta_max_from_frequency",
-    "max_step",
     "orthogonal_multisine",
     "prbs",
-    "ramp_feasible",
     "random_markov",
     "relative_peak_factor",
 ]
 
 
-# Minimum number of samples averaged by delta_max_from_frequency (whole periods are added until
-# at least this many steps are covered); above _MAX_SAMPLES_PER_PERIOD the closed form is used.
-_MIN_SAMPLES = 20_000
-_MAX_SAMPLES_PER_PERIOD = 100_000
-
-
-# --------------------------------------------------------------------------------------------
-# argument checking
-# --------------------------------------------------------------------------------------------
-def _int_arg(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _float_arg(name: str, value, *, positive: bool = False, nonneg: bool = False,
-               allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if math.isnan(v):
-        raise ValueError(f"{name} is NaN")
-    if not allow_inf and math.isinf(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    if positive and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v}")
-    if nonneg and v < 0:
-        raise ValueError(f"{name} must be >= 0, got {v}")
-    return v
-
-
-def _vec_arg(name: str, value, m: int, *, allow_inf: bool = True, nonneg: bool = False) -> np.ndarray:
-    """``value`` as a float (m,) array (scalars broadcast); ValueError naming ``name`` otherwise."""
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real array of shape ({m},), got {value!r}") from None
-    if a.ndim == 0:
-        a = np.full(m, float(a))
-    if a.shape != (m,):
-        raise ValueError(f"{name} must have shape ({m},), got shape {a.shape}")
-    if np.isnan(a).any():
-        raise ValueError(f"{name} contains NaN at inputs {np.flatnonzero(np.isnan(a)).tolist()}")
-    if not allow_inf and not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
-    if nonneg and (a < 0).any():
-        raise ValueError(f"{name} must be >= 0, got {a.tolist()}")
-    return a.copy()
-
-
-def _box_args(u_min, u_max, m: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = _vec_arg("u_min", u_min, m)
-    hi = _vec_arg("u_max", u_max, m)
-    if (lo == np.inf).any():
-        raise ValueError("u_min must not be +inf")
-    if (hi == -np.inf).any():
-        raise ValueError("u_max must not be -inf")
-    bad = np.flatnonzero(lo > hi)
-    if bad.size:
-        raise ValueError(f"u_min must be <= u_max elementwise; violated at inputs {bad.tolist()} "
-                         f"(u_min={lo[bad].tolist()}, u_max={hi[bad].tolist()})")
-    return lo, hi
-
-
 def _common_args(H, m, delta_max, u_prev, u_min, u_max):
-    H = _int_arg("H", H)
-    m = _int_arg("m", m)
-    d = _vec_arg("delta_max", delta_max, m, nonneg=True)
-    up = _vec_arg("u_prev", u_prev, m, allow_inf=False)
-    lo, hi = _box_args(u_min, u_max, m)
+    H = int_arg("H", H)
+    m = int_arg("m", m)
+    d = vec_arg("delta_max", delta_max, m, nonneg=True)
+    up = vec_arg("u_prev", u_prev, m, allow_inf=False)
+    lo, hi = box_args(u_min, u_max, m)
     return H, m, d, up, lo, hi
 
 
@@ -139,100 +71,6 @@ def _center_of(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
                          f"so there is no centre to oscillate about")
     with np.errstate(invalid="ignore"):
         return np.where(has0, 0.0, 0.5 * (lo + hi))
-
-
-# --------------------------------------------------------------------------------------------
-# figures of merit
-# --------------------------------------------------------------------------------------------
-def _unit_mean_step(f: float, dt: float) -> float:
-    """Mean |step| of sin(2 pi f t) sampled at dt over whole periods (see delta_max_from_frequency)."""
-    if f == 0.0:
-        return 0.0
-    spp = 1.0 / (f * dt)  # samples per period
-    if spp > _MAX_SAMPLES_PER_PERIOD:
-        return 4.0 / math.pi * abs(math.sin(math.pi * f * dt))
-    ratio = Fraction(f * dt).limit_denominator(_MAX_SAMPLES_PER_PERIOD)
-    if abs(float(ratio) - f * dt) <= 1e-12 * f * dt:
-        # f dt = p / q: the sampled sine repeats every q samples (p whole periods); exact average
-        n = ratio.denominator
-    else:
-        periods = max(1, math.ceil(_MIN_SAMPLES / spp))
-        n = max(1, round(periods * spp))
-    t = np.arange(n + 1) * dt
-    return float(np.mean(np.abs(np.diff(np.sin(2.0 * np.pi * f * t)))))
-
-
-def delta_max_from_frequency(amplitude, f_max, dt):
-    """Slew limit the reference derives from the highest multisine frequency.
-
-    ``delta_max = mean_t |s(t + dt) - s(t)|`` for ``s(t) = amplitude * sin(2 pi f_max t)`` sampled
-    at ``t = 0, dt, 2 dt, ...`` over whole periods of the sine. When ``f_max * dt = p / q`` (as a
-    float, denominator up to 1e5) the sampled sine repeats every q samples and the average over
-    those q samples is exact for that phase alignment (F-16: 1.7 / 15 = 17 / 150); otherwise
-    whole periods covering at least ~20 000 steps are averaged (converged to ~1e-5). For very
-    slow sines (>1e5 samples per period) the closed form of the long-run mean,
-    ``(4/pi) * amplitude * |sin(pi f_max dt)|``, is used; it agrees with the sampled average
-    to ~1e-5 whenever the sampled sine is not periodic with a short period.
-
-    F-16 setting (15 Hz, ``f_max = 1.7`` Hz): ``delta_max ~= 0.444 * amplitude`` per step.
-    ``f_max`` at or above Nyquist (``f_max * dt >= 0.5``) gives a ``RuntimeWarning`` (aliasing).
-
-    Parameters
-    ----------
-    amplitude : float or array (m,)
-        Sine amplitude(s), >= 0, in input units.
-    f_max : float or array (m,)
-        Highest frequency [Hz], >= 0 (0 gives 0).
-    dt : float
-        Sample period [s], > 0.
-
-    Returns
-    -------
-    float or ndarray of the broadcast shape of ``amplitude`` and ``f_max``: max step per sample
-    in input units.
-    """
-    dt = _float_arg("dt", dt, positive=True)
-    try:
-        amp = np.asarray(amplitude, dtype=float)
-        f = np.asarray(f_max, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("amplitude and f_max must be real numbers or arrays") from None
-    for name, a in (("amplitude", amp), ("f_max", f)):
-        if np.isnan(a).any():
-            raise ValueError(f"{name} contains NaN")
-        if not np.isfinite(a).all():
-            raise ValueError(f"{name} must be finite")
-        if (a < 0).any():
-            raise ValueError(f"{name} must be >= 0")
-    try:
-        amp_b, f_b = np.broadcast_arrays(amp, f)
-    except ValueError:
-        raise ValueError(f"amplitude shape {amp.shape} and f_max shape {f.shape} do not broadcast") from None
-
-    if (f_b * dt >= 0.5).any():
-        msg = (f"delta_max_from_frequency: f_max {np.unique(f_b[f_b * dt >= 0.5]).tolist()} Hz is at or "
-               f"above the Nyquist frequency {0.5 / dt:g} Hz; the sampled sine aliases, so the "
-               f"result is the mean step of the aliased sequence")
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
-    f_unique, inverse = np.unique(f_b, return_inverse=True)
-    unit = np.array([_unit_mean_step(float(fv), dt) for fv in f_unique])
-    out = amp_b * unit[inverse].reshape(f_b.shape)
-    return float(out) if out.ndim == 0 else out
-
-
-def _as_columns(name: str, u) -> tuple[np.ndarray, bool]:
-    try:
-        a = np.asarray(u, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real array") from None
-    one_d = a.ndim == 1
-    if one_d:
-        a = a[:, None]
-    if a.ndim != 2 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise ValueError(f"{name} must have shape (H,) or (H, m) with H, m >= 1, got {np.shape(u)}")
-    if np.isnan(a).any():
-        raise ValueError(f"{name} contains NaN")
-    return a, one_d
 
 
 def relative_peak_factor(u):
@@ -252,120 +90,12 @@ def relative_peak_factor(u):
     -------
     ndarray (m,) (a float for 1-D ``u``), dimensionless.
     """
-    a, one_d = _as_columns("u", u)
+    a, one_d = columns_arg("u", u)
     rms = np.sqrt(np.mean(a * a, axis=0))
     ptp = a.max(axis=0) - a.min(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(rms > 0, ptp / (2.0 * math.sqrt(2.0) * np.where(rms > 0, rms, 1.0)), np.nan)
     return float(r[0]) if one_d else r
-
-
-def max_step(u, u_prev=None):
-    """Largest per-step change of each input.
-
-    Parameters
-    ----------
-    u : array (H, m) or (H,)
-        Input sequence(s).
-    u_prev : array (m,) or None
-        If given, the step ``u[0] - u_prev`` is included.
-
-    Returns
-    -------
-    ndarray (m,) (a float for 1-D ``u``): ``max_t |u[t+1] - u[t]|`` in input units
-    (0 for H = 1 without ``u_prev``).
-    """
-    a, one_d = _as_columns("u", u)
-    if u_prev is not None:
-        up = _vec_arg("u_prev", u_prev, a.shape[1], allow_inf=False)
-        a = np.vstack([up[None, :], a])
-    s = np.abs(np.diff(a, axis=0)).max(axis=0) if a.shape[0] > 1 else np.zeros(a.shape[1])
-    return float(s[0]) if one_d else s
-
-
-# --------------------------------------------------------------------------------------------
-# feasibility
-# --------------------------------------------------------------------------------------------
-def _slew_step(cur: np.ndarray, target: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """One rate-limited move from ``cur`` towards ``target``: lands exactly on ``target`` when it is
-    within ``d``, else moves by exactly ``d`` towards it (so no rounding pushes it past a bound)."""
-    diff = target - cur
-    return np.where(np.abs(diff) <= d, target, cur + np.sign(diff) * d)
-
-
-def _check_start(u_prev, lo, hi, d, what: str) -> None:
-    gap = np.maximum(lo - u_prev, 0.0) + np.maximum(u_prev - hi, 0.0)
-    bad = np.flatnonzero(gap > d)
-    if bad.size:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            steps = np.where(d[bad] > 0, np.ceil(gap[bad] / np.where(d[bad] > 0, d[bad], 1.0)), np.inf)
-        msg = (f"{what}: u_prev is farther than delta_max outside [u_min, u_max] for inputs "
-               f"{bad.tolist()} (gap {gap[bad].tolist()}); the slew limit takes precedence and the "
-               f"sequence ramps into the box at delta_max per step, entering it after "
-               f"{steps.tolist()} steps")
-        warnings.warn(msg, RuntimeWarning, stacklevel=3)
-
-
-def ramp_feasible(u_raw, u_prev, u_min, u_max, delta_max):
-    """Make any desired input sequence feasible: clip to the box, then rate-limit from ``u_prev``.
-
-    Algorithm (per input, independently; O(H m)):
-
-    1. ``target_t = clip(u_raw_t, u_min, u_max)``;
-    2. ``u_{-1} = u_prev`` and, for ``t = 0 .. H-1``,
-       ``u_t = target_t`` if ``|target_t - u_{t-1}| <= delta_max``, else
-       ``u_t = u_{t-1} + sign(target_t - u_{t-1}) * delta_max``.
-
-    So the output follows the target wherever it can and otherwise chases it at exactly the slew
-    limit (a step of size ``D`` becomes a ramp of ``ceil(D / delta_max)`` steps). It is the greedy
-    tracker: each ``u_t`` is the feasible value closest to ``target_t`` given ``u_{t-1}``.
-
-    Guarantees: ``|u_0 - u_prev| <= delta_max`` and ``|u_{t+1} - u_t| <= delta_max`` always.
-    ``u_min <= u_t <= u_max`` for all t whenever ``u_prev`` is within ``delta_max`` of the box (in
-    particular when it is inside). If ``u_prev`` is farther outside, no sequence can satisfy both
-    constraints; the slew limit wins, the sequence moves into the box at ``delta_max`` per step and
-    stays inside once there, and a ``RuntimeWarning`` says how many steps that takes.
-    Already-feasible sequences are returned unchanged (bit for bit).
-
-    Parameters
-    ----------
-    u_raw : array (H, m)
-        Desired sequence, input units (finite).
-    u_prev : array (m,)
-        Last applied input.
-    u_min, u_max : array (m,)
-        Amplitude box (``±inf`` allowed).
-    delta_max : array (m,)
-        Max ``|Δu|`` per step, >= 0 (``inf`` allowed).
-
-    Returns
-    -------
-    ndarray (H, m), float.
-    """
-    try:
-        a = np.asarray(u_raw, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("u_raw must be a real array of shape (H, m)") from None
-    if a.ndim != 2 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise ValueError(f"u_raw must have shape (H, m) with H, m >= 1, got {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError("u_raw must be finite (no NaN/inf)")
-    H, m = a.shape
-    d = _vec_arg("delta_max", delta_max, m, nonneg=True)
-    up = _vec_arg("u_prev", u_prev, m, allow_inf=False)
-    lo, hi = _box_args(u_min, u_max, m)
-    return _ramp(a, up, lo, hi, d, "ramp_feasible")
-
-
-def _ramp(a, up, lo, hi, d, what):
-    _check_start(up, lo, hi, d, what)
-    target = np.clip(a, lo, hi)
-    out = np.empty_like(target)
-    cur = up
-    for t in range(target.shape[0]):
-        cur = _slew_step(cur, target[t], d)
-        out[t] = cur
-    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -591,16 +321,16 @@ def orthogonal_multisine(H, dt, m, amplitude, f_min, f_max, delta_max, u_prev, u
     MultisineResult with ``u`` of shape (H, m).
     """
     H, m, d, up, lo, hi = _common_args(H, m, delta_max, u_prev, u_min, u_max)
-    dt = _float_arg("dt", dt, positive=True)
-    amp = _vec_arg("amplitude", amplitude, m, allow_inf=True, nonneg=True)
-    f_min = _float_arg("f_min", f_min, nonneg=True)
-    f_max = _float_arg("f_max", f_max, nonneg=True)
+    dt = float_arg("dt", dt, positive=True)
+    amp = vec_arg("amplitude", amplitude, m, allow_inf=True, nonneg=True)
+    f_min = float_arg("f_min", f_min, nonneg=True)
+    f_max = float_arg("f_max", f_max, nonneg=True)
     if f_min > f_max:
         raise ValueError(f"f_min ({f_min}) must be <= f_max ({f_max})")
     if n_components is not None:
-        n_components = _int_arg("n_components", n_components)
-    phase_iters = _int_arg("phase_iters", phase_iters, minimum=0)
-    n_starts = _int_arg("n_starts", n_starts)
+        n_components = int_arg("n_components", n_components)
+    phase_iters = int_arg("phase_iters", phase_iters, minimum=0)
+    n_starts = int_arg("n_starts", n_starts)
     if phases not in ("optimized", "schroeder", "random"):
         raise ValueError(f"phases must be 'optimized', 'schroeder' or 'random', got {phases!r}")
     rng = np.random.default_rng(seed)
@@ -640,7 +370,7 @@ def orthogonal_multisine(H, dt, m, amplitude, f_min, f_max, delta_max, u_prev, u
         peaks[j] = fit[j] * scales[j]
         u_pure[:, j] = center[j] + x
 
-    u = _ramp(u_pure, up, lo, hi, d, "orthogonal_multisine")
+    u = ramp_unchecked(u_pure, up, lo, hi, d, "orthogonal_multisine")
     T = H * dt
     all_k = np.concatenate(groups)
     return MultisineResult(
@@ -685,12 +415,12 @@ def random_markov(H, m, delta_max, u_prev, u_min, u_max, seed, p_hold=0.75):
     ndarray (H, m).
     """
     H, m, d, up, lo, hi = _common_args(H, m, delta_max, u_prev, u_min, u_max)
-    p_hold = _float_arg("p_hold", p_hold)
+    p_hold = float_arg("p_hold", p_hold)
     if not 0.0 <= p_hold <= 1.0:
         raise ValueError(f"p_hold must be in [0, 1], got {p_hold}")
     if (np.isinf(d) & ~(np.isfinite(lo) & np.isfinite(hi))).any():
         raise ValueError("delta_max must be finite for inputs whose box [u_min, u_max] is unbounded")
-    _check_start(up, lo, hi, d, "random_markov")
+    check_start(up, lo, hi, d, "random_markov")
     rng = np.random.default_rng(seed)
     hold = rng.random((H, m)) < p_hold
     sign = rng.integers(0, 2, size=(H, m)) * 2.0 - 1.0
@@ -699,7 +429,7 @@ def random_markov(H, m, delta_max, u_prev, u_min, u_max, seed, p_hold=0.75):
     for t in range(H):
         with np.errstate(invalid="ignore"):
             prop = np.where(hold[t], cur, cur + sign[t] * d)
-        cur = _slew_step(cur, np.clip(prop, lo, hi), d)
+        cur = slew_step(cur, np.clip(prop, lo, hi), d)
         out[t] = cur
     return out
 
@@ -741,7 +471,7 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
     ndarray (H, m).
     """
     H, m, d, up, lo, hi = _common_args(H, m, delta_max, u_prev, u_min, u_max)
-    dt = _float_arg("dt", dt, positive=True)
+    dt = float_arg("dt", dt, positive=True)
     center = _center_of(lo, hi)
     fit = np.minimum(hi - center, center - lo)
     if amplitude is None:
@@ -749,14 +479,14 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
             raise ValueError("amplitude is required when the box [u_min, u_max] is unbounded")
         a = fit
     else:
-        a = np.minimum(_vec_arg("amplitude", amplitude, m, allow_inf=False, nonneg=True), fit)
+        a = np.minimum(vec_arg("amplitude", amplitude, m, allow_inf=False, nonneg=True), fit)
     if clock_steps is not None and bit_period is not None:
         raise ValueError("give clock_steps or bit_period, not both")
     if bit_period is not None:
-        bit_period = _float_arg("bit_period", bit_period, positive=True)
+        bit_period = float_arg("bit_period", bit_period, positive=True)
         clock_steps = max(1, round(bit_period / dt))
     elif clock_steps is not None:
-        clock_steps = _int_arg("clock_steps", clock_steps)
+        clock_steps = int_arg("clock_steps", clock_steps)
     else:
         with np.errstate(divide="ignore", invalid="ignore"):
             ramp = np.where(a > 0, np.ceil(2.0 * a / np.where(d > 0, d, 1.0)), 0.0)
@@ -768,7 +498,7 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
         while nbits < 32 and (2 ** (nbits + 1) - 1) * clock_steps <= H:
             nbits += 1
     else:
-        nbits = _int_arg("nbits", nbits, minimum=2)
+        nbits = int_arg("nbits", nbits, minimum=2)
         if nbits > 32:
             raise ValueError(f"nbits must be <= 32, got {nbits}")
     rng = np.random.default_rng(seed)
@@ -786,4 +516,4 @@ def prbs(H, m, dt, delta_max, u_prev, u_min, u_max, seed, amplitude=None, clock_
         bits = np.resize(seq, n_bits)
         # Index rather than np.repeat: a tiny slew limit makes clock_steps astronomically long.
         raw[:, j] = (center[j] + a[j] * (2.0 * bits - 1.0))[np.arange(H) // clock_steps]
-    return _ramp(raw, up, lo, hi, d, "prbs")
+    return ramp_unchecked(raw, up, lo, hi, d, "prbs")

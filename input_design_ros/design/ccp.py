@@ -2,7 +2,7 @@
 
 - ``sdp``: minimise ``tr W_hat^-1`` at each iterate.  ``W_hat <= W`` so the true
   objective ``tr W^-1`` never rises from one iterate to the next: no line search or tuning.
-  Each step is solved by the structure-exploiting interior-point method of :mod:`.trinv`
+  Each step is solved by the structure-exploiting interior-point method of :mod:`.trace_inverse_ipm`
   (``sdp_solver="ipm"``, the default) or as the Schur-complement SDP by Clarabel
   (``"clarabel"``, the reference); a step the IPM cannot finish is handed to Clarabel.
 - ``lp``: the paper's surrogate ``max tr W_hat``, iterated the same way (a linear program).
@@ -29,21 +29,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .baselines import ramp_feasible
+from input_design_ros.parameters import CCP_MAX_ITERS
+
 from .problem import DesignProblem, InfeasibleDesign, trace_gamma
+from .slew import ramp_feasible
 from .solvers import LinearProgram, SchurSDP
-from .trinv import TraceInverseIPM
+from .status import DEADLINE, INFEASIBLE, MAX_ITERS, OPTIMAL, SOLVER_ERROR, USABLE
+from .trace_inverse_ipm import TraceInverseIPM
 
 FEAS_TOL = 1e-7
 
-# Plan statuses.
-OPTIMAL = "optimal"  # converged
-MAX_ITERS = "max_iters"  # iteration cap reached; the plan is the best feasible iterate
-DEADLINE = "deadline"  # stopped on the deadline; the plan is the best feasible iterate so far
-INFEASIBLE = "infeasible"  # no plan satisfies the constraints: the fallback plan
-SOLVER_ERROR = "solver_error"  # a solver failed before any iterate: the fallback (or the start)
-INVALID = "invalid"  # NaN/inf or wrong sizes in the data or settings: a safe hold, no model
-USABLE = (OPTIMAL, MAX_ITERS, DEADLINE)
 # What a plan says when the deadline came before any iteration of its method.
 BEFORE_FIRST_ITERATION = "deadline before the first iteration: the best feasible start"
 SDP_SOLVERS = ("ipm", "clarabel")
@@ -167,11 +162,11 @@ def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray]
         if past(deadline):
             return _finish(problem, method, DEADLINE, v, 0, t0, [problem.objective(v)])
         if method == "sdp":
-            return _ccp_sdp(problem, v, max_iters or 10, tol, t0, deadline, sdp_solver)
+            return _ccp_sdp(problem, v, max_iters or CCP_MAX_ITERS["sdp"], tol, t0, deadline, sdp_solver)
         if method == "lp":
-            return _ccp_lp(problem, lp, v, max_iters or 3, tol, t0, deadline)
+            return _ccp_lp(problem, lp, v, max_iters or CCP_MAX_ITERS["lp"], tol, t0, deadline)
         if method in ("fw", "dopt"):
-            return frank_wolfe(problem, lp, v, max_iters or 30, tol, t0, criterion=method,
+            return frank_wolfe(problem, lp, v, max_iters or CCP_MAX_ITERS[method], tol, t0, criterion=method,
                                deadline=deadline)
         raise ValueError(f"unknown method {method!r}")
     except InfeasibleDesign as exc:

@@ -15,12 +15,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..identification import LeastSquaresFit, Scaling
-from ..validity import AMPLITUDES, Sigma2Model, choose_amplitude
+from input_design_ros.identification.least_squares import LeastSquaresFit
+from input_design_ros.identification.scaling import Scaling
+from input_design_ros.identification.statistics import SufficientStats
+from input_design_ros.parameters import default
+
 from . import baselines
-from .ccp import DEADLINE, INVALID, OPTIMAL, PlanResult, fallback, past, plan_ccp
+from .ccp import PlanResult, fallback, past, plan_ccp
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to, trace_gamma
+from .slew import ramp_feasible
 from .solvers import one_blas_thread
+from .status import DEADLINE, INFEASIBLE, INVALID, OPTIMAL
+from .validity import AMPLITUDES, Sigma2Model, choose_amplitude
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 BASELINES = ("multisine", "random", "prbs")
@@ -38,17 +44,17 @@ class PlanSettings:
     trim_return: indices of states that must end within ``trim_return_tol`` (data units) of
     ``x_trim``.  f_min/f_max [Hz]: the multisine band; dt [s] the sample period.
     x_envelope: > 0 intersects the state bounds with the range of the states the model was fitted
-    on, scaled about its centre by this factor (see :mod:`input_design_ros.envelope`; applied by
+    on, scaled about its centre by this factor (see :mod:`input_design_ros.design.bounds`; applied by
     the session, which knows that range); 0 = off.  u_amplitude (m,): the reference's rule, inputs
     within +-u_amplitude of the last applied one, and x_bounds_from_start: x_min/x_max relative
     to the plan's first state (both applied by the session, see
-    :mod:`input_design_ros.relative_bounds`).
+    :mod:`input_design_ros.design.bounds`).
     deadline_s [s]: return within this long of the call with the best feasible plan so far
     (status ``deadline``); None: no deadline.  sdp_solver: ``ipm`` (the structure-exploiting
     interior-point method) or ``clarabel`` (the generic SDP, the reference) for the SDP steps.
     validity_model: ``quadratic`` scales every planner's plan towards the quietest feasible plan by
     the one of ``validity_amplitudes`` whose tr Gamma is smallest with the sigma^2 predicted after
-    flying it (see :mod:`input_design_ros.validity`; the session supplies the predictor); ``off``
+    flying it (see :mod:`input_design_ros.design.validity`; the session supplies the predictor); ``off``
     plans with the identified sigma^2 alone.  validity_buildup > 0: amplitudes whose predicted
     states go further from trim than this many times the furthest seen are not tried (the
     flight-test build-up; the quiet plan always is).  validity_significance > 0: the residual's
@@ -60,31 +66,32 @@ class PlanSettings:
     u_max: np.ndarray
     delta_max: np.ndarray
     dt: float
-    u_trim: np.ndarray | None = None
-    u_bounds_relative: bool = False
-    x_min: np.ndarray | None = None
-    x_max: np.ndarray | None = None
-    x_trim: np.ndarray | None = None
-    beta: float = 1.96
-    trim_return: tuple[int, ...] = ()
-    trim_return_tol: np.ndarray | float = 0.0
-    terminal_input_hold: bool = False
-    ccp_max_iters: int | None = None
-    ccp_tol: float = 1e-3
-    sdp_init: str = "fw"  # fw (Frank-Wolfe, then SDP) | best (of the starts) | sinusoid (reference)
-    starts: tuple[str, ...] = ("prbs", "random")
-    f_min: float | None = None
-    f_max: float | None = None
-    seed: int = 0
-    x_envelope: float = 0.0
-    u_amplitude: np.ndarray | None = None
-    x_bounds_from_start: bool = False
-    deadline_s: float | None = None
-    sdp_solver: str = "ipm"
-    validity_model: str = "off"
+    # The defaults are the parameter table's (test/test_parameters.py holds them together).
+    u_trim: np.ndarray | None = default("u_trim")
+    u_bounds_relative: bool = default("u_bounds") == "relative_to_trim"
+    x_min: np.ndarray | None = default("x_min")
+    x_max: np.ndarray | None = default("x_max")
+    x_trim: np.ndarray | None = default("x_trim")
+    beta: float = default("beta")
+    trim_return: tuple[int, ...] = tuple(default("trim_return"))
+    trim_return_tol: np.ndarray | float = default("trim_return_tol")[0]  # one value: every state's
+    terminal_input_hold: bool = default("terminal_input_hold")
+    ccp_max_iters: int | None = default("ccp_max_iters")
+    ccp_tol: float = default("ccp_tol")
+    sdp_init: str = default("sdp_init")  # fw (Frank-Wolfe, then SDP) | best (of the starts) | sinusoid (reference)
+    starts: tuple[str, ...] = tuple(default("starts"))
+    f_min: float | None = default("f_min_hz")
+    f_max: float | None = default("f_max_hz")
+    seed: int = default("seed")
+    x_envelope: float = default("x_envelope")
+    u_amplitude: np.ndarray | None = default("u_amplitude")
+    x_bounds_from_start: bool = default("x_bounds") == "relative_to_last"
+    deadline_s: float | None = default("deadline_s")
+    sdp_solver: str = default("sdp_solver")
+    validity_model: str = default("validity_model")
     validity_amplitudes: tuple[float, ...] = AMPLITUDES
-    validity_buildup: float = 0.0
-    validity_significance: float = 0.0
+    validity_buildup: float = default("validity_buildup")
+    validity_significance: float = default("validity_significance")
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -310,7 +317,7 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
     """Data-unit plan with the limits enforced exactly (solvers are accurate to ~1e-7)."""
     lo, hi = settings.input_box()
     wanted = scaling.u_data(res.u.T).T
-    u = baselines.ramp_feasible(wanted, u_prev, lo, hi, np.asarray(settings.delta_max, float))
+    u = ramp_feasible(wanted, u_prev, lo, hi, np.asarray(settings.delta_max, float))
     v = scaling.u(u.T).T.reshape(-1)
     return Plan(
         method=res.method, status=res.status, u=u, x=scaling.x_data(problem.states(v).T).T,
@@ -367,7 +374,7 @@ def _fallback_plan(method, fit, W_past, scaling, x0, u_prev, settings, message, 
     relaxed = _without_state_bounds(settings, u_min=np.where(bad, u_prev, lo), u_max=np.where(bad, u_prev, hi),
                                     u_bounds_relative=False)
     problem = build_problem(fit, W_past, scaling, x0, u_prev, relaxed)
-    res = fallback(problem, method, "infeasible", message, t0)
+    res = fallback(problem, method, INFEASIBLE, message, t0)
     plan = _finalise(res, problem, scaling, relaxed, u_prev, t0)
     plan.feasible = False
     return plan
@@ -381,7 +388,6 @@ def warm_up(method: str, starts: tuple[str, ...] = ("prbs", "random")) -> float:
     rng = np.random.default_rng(0)
     X = np.cumsum(rng.standard_normal((2, 41)), axis=1) * 0.1
     U = rng.standard_normal((1, 40))
-    from ..identification import SufficientStats
 
     stats = SufficientStats.from_data(X, U)
     settings = PlanSettings(horizon_steps=4, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=1.0,

@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from threadpoolctl import ThreadpoolController
 
 from .problem import DesignProblem, LinearConstraints
+from .status import DEADLINE, INFEASIBLE, OPTIMAL
 
 
 def _swallow_highs_banner() -> None:
@@ -41,7 +42,7 @@ _swallow_highs_banner()
 MAX_CUT_ROUNDS = 20
 # One BLAS thread while planning: the matrices are small (a few hundred rows), and on a shared
 # 2-core machine OpenBLAS' threads fought the node's other work: a 420x420 Cholesky took 0.35 s
-# with the default threads and 2.7 ms with one (load average 5.7, measured in this session).
+# with the default threads and 2.7 ms with one (load average 5.7, measured at fc03b42).
 _BLAS = ThreadpoolController()
 
 
@@ -49,7 +50,6 @@ def one_blas_thread():
     """Context manager: BLAS on one thread inside it (threadpoolctl; nests)."""
     return _BLAS.limit(limits=1, user_api="blas")
 
-DEADLINE = "deadline"  # the status a solve stopped by its deadline returns
 # Solver time limits are floored here: HiGHS and Clarabel treat 0 as "no limit" or refuse it.
 MIN_TIME_LIMIT_S = 1e-4
 
@@ -112,13 +112,13 @@ class LinearProgram:
             if status == highspy.HighsModelStatus.kTimeLimit:
                 return DEADLINE, None
             if status == highspy.HighsModelStatus.kInfeasible:
-                return "infeasible", None
+                return INFEASIBLE, None
             if status != highspy.HighsModelStatus.kOptimal:
                 return self._h.modelStatusToString(status), None
             v = np.asarray(self._h.getSolution().col_value, float)
             cut = self.cons.violated(v, self.pending)
             if cut.size == 0:
-                return "optimal", v
+                return OPTIMAL, v
             self._add_rows(cut)
         return "cut rounds exhausted", None
 
@@ -239,5 +239,5 @@ class SchurSDP:
         if status == "MaxTime":
             return DEADLINE, None
         if status.endswith("Solved"):  # Solved or AlmostSolved
-            return "optimal", np.asarray(sol.x[: self.nv], float)
+            return OPTIMAL, np.asarray(sol.x[: self.nv], float)
         return status, None

@@ -1,8 +1,8 @@
 """identifier: the online model of the vehicle (least squares, or streaming DMDc for a field) and its uncertainty.
 
 Pairs ``aircraft/state`` with ``aircraft/applied_controls`` by the one pairing rule
-(:mod:`input_design_ros.pairing`), adds every sample to an
-:class:`~input_design_ros.session.IdentificationSession` (O(d^2) per sample) and publishes
+(:mod:`input_design_ros.identification.pairing`), adds every sample to an
+:class:`~input_design_ros.loop.session.IdentificationSession` (O(d^2) per sample) and publishes
 
 - ``input_design/model`` (Float64MultiArray, latched): ``[A B]`` row-major in data units, dims
   labelled ``state`` (n) and ``regressor`` (n + m); A and B act on deviations from the scaling
@@ -32,7 +32,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ..parameters import IDENTIFIER
+from input_design_ros.parameters import IDENTIFIER
+
 from . import messages as M
 from .ros_params import declare
 from .runtime import run

@@ -22,7 +22,7 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..fields import FIELD_ENCODING, image_values
+from input_design_ros.plants.fields import FIELD_ENCODING, image_values
 
 # Topic names, relative so a namespace or a remap moves them.
 STATE = "aircraft/state"

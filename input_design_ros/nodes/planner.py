@@ -1,9 +1,9 @@
 """planner: plans informative inputs each epoch and streams them, one command per sample.
 
-It keeps its own :class:`~input_design_ros.session.IdentificationSession`, fed by the same
+It keeps its own :class:`~input_design_ros.loop.session.IdentificationSession`, fed by the same
 topics and the same pairing rule as the identifier (so its model is the identifier's, sample
 for sample, with no extra topic to wait for), and runs
-:class:`~input_design_ros.streaming.EpochStreamer`: every settled state gets an answer on
+:class:`~input_design_ros.loop.streaming.EpochStreamer`: every settled state gets an answer on
 ``aircraft/controls`` (a command, or a *release* - a JointState with names and no values - when
 excitation is off), and the plan for epoch e+1 is solved on a worker thread while epoch e
 flies.  When a plan starts it is published on ``input_design/plan`` and
@@ -28,10 +28,11 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..config import ConfigError, method_param, plan_settings
-from ..design.planner import warm_up
-from ..parameters import PLANNER
-from ..streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
+from input_design_ros.config import ConfigError, method_param, plan_settings
+from input_design_ros.design.planner import warm_up
+from input_design_ros.loop.streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
+from input_design_ros.parameters import PLANNER
+
 from . import messages as M
 from .ros_params import declare
 from .runtime import run

@@ -24,10 +24,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
-from ..bag import BagError, BagExistsError, BagWriteError, BagWriter, qos_to_dict, subscription_qos
-from ..bag.msgdefs import hash_to_str, message_class
-from ..config import ConfigError
-from ..parameters import RECORDER
+from input_design_ros.bag import BagError, BagExistsError, BagWriteError, BagWriter, qos_to_dict, subscription_qos
+from input_design_ros.bag.msgdefs import hash_to_str, message_class
+from input_design_ros.config import ConfigError
+from input_design_ros.parameters import RECORDER
+
 from . import messages as M
 from .ros_params import declare
 from .runtime import run

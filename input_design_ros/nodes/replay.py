@@ -16,10 +16,11 @@ import time
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from ..bag import BagError, BagReader, dict_to_qos
-from ..bag.msgdefs import message_class
-from ..config import ConfigError
-from ..parameters import REPLAY
+from input_design_ros.bag import BagError, BagReader, dict_to_qos
+from input_design_ros.bag.msgdefs import message_class
+from input_design_ros.config import ConfigError
+from input_design_ros.parameters import REPLAY
+
 from . import messages as M
 from .ros_params import declare
 from .runtime import run

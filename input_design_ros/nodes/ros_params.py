@@ -13,8 +13,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
 from rclpy.node import Node
 
-from ..config import ConfigError, coerce, resolve
-from ..parameters import DOUBLE, INTEGER, OPEN_SECTIONS, params_for
+from input_design_ros.config import ConfigError, coerce, resolve
+from input_design_ros.parameters import DOUBLE, INTEGER, OPEN_SECTIONS, params_for
 
 _BIG = 1e300
 

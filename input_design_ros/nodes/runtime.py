@@ -15,11 +15,11 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ..config import ConfigError
-from ..identification import DataError
-from ..parameters import params_for
-from ..plants.base import PlantConfigError
-from ..plants.jsbsim_plant import TrimError
+from input_design_ros.config import ConfigError
+from input_design_ros.identification.checks import DataError
+from input_design_ros.parameters import params_for
+from input_design_ros.plants.base import PlantConfigError
+from input_design_ros.plants.jsbsim_plant import TrimError
 
 # Mistakes a user fixes in the params file: one line, exit status 2.
 _USER_ERRORS = (ConfigError, DataError, PlantConfigError, TrimError)

@@ -25,10 +25,11 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float32MultiArray, String
 from threadpoolctl import threadpool_limits
 
-from ..config import ConfigError, missing_plant_info, session_settings, with_plant_info
-from ..fields import field_shape, with_field_names
-from ..pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
-from ..session import DMDC, IdentificationSession
+from input_design_ros.config import ConfigError, missing_plant_info, session_settings, with_plant_info
+from input_design_ros.identification.pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
+from input_design_ros.loop.session import DMDC, IdentificationSession
+from input_design_ros.plants.fields import field_shape, with_field_names
+
 from . import messages as M
 
 EARLY_MESSAGES = 10_000

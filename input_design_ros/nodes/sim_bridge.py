@@ -10,7 +10,7 @@ parameter) and flies it at its design rate:
   sample it started at: what identification pairs with), ``aircraft/odom`` for viewers and the
   plant's description once (``aircraft/plant_info``, latched YAML: names, dt, trim, limits);
 - takes named commands on ``aircraft/controls`` through a
-  :class:`~input_design_ros.command_gate.CommandGate` (validation, zero-order hold, watchdog,
+  :class:`~input_design_ros.loop.command_gate.CommandGate` (validation, zero-order hold, watchdog,
   limits, counters); its stabiliser (the experiments' LQR) flies the initial excited segment,
   holds the aircraft whenever nobody commands, and takes over when commands stop;
 - ``mode: real_time`` paces samples by a steady clock (``real_time_factor`` sim seconds per wall
@@ -36,10 +36,11 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from threadpoolctl import threadpool_limits
 
-from .. import command_gate as cg
-from ..config import command_limits, with_plant_info
-from ..parameters import BRIDGE
-from ..plants.factory import InitialFlight, make_plant, make_stabilizer, plant_info
+from input_design_ros.config import command_limits, with_plant_info
+from input_design_ros.loop import command_gate as cg
+from input_design_ros.parameters import BRIDGE
+from input_design_ros.plants.factory import InitialFlight, make_plant, make_stabilizer, plant_info
+
 from . import messages as M
 from .ros_params import declare
 from .runtime import run
@@ -82,7 +83,7 @@ class SimBridge(Node):
         self.field_shape = getattr(self.plant, "field_shape", None)
         if self.field_shape is not None:
             # A field's step and stabiliser are memory-bound products over n values: BLAS threads
-            # only thrash against the other nodes on a shared machine (see dmdc_online).
+            # only thrash against the other nodes on a shared machine (see identification.streaming_dmdc).
             threadpool_limits(limits=1, user_api="blas")
         if self.field_shape is None:
             self.pub_state = self.create_publisher(JointState, M.STATE, M.STREAM_QOS)

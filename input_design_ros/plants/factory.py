@@ -1,6 +1,6 @@
 """One way to build a plant, its stabiliser and its description, for the experiments and the nodes.
 
-The experiments (:class:`~input_design_ros.experiments.Scenario`) and the ROS nodes read the same
+The experiments (:class:`~input_design_ros.experiments.scenarios.Scenario`) and the ROS nodes read the same
 ``plant.*`` parameters; both build from them here, so neither imports the other:
 
 - :func:`make_plant` builds a plant from the flat ``plant.*`` keys (prefix removed);
@@ -31,6 +31,7 @@ import numpy as np
 from .base import Plant, PlantConfigError
 from .linear import FieldLinearPlant, LinearPlant
 from .stabilizer import InitialFlight, LQRStabilizer, fly_initial_data
+from .two_mass import example_plant
 
 __all__ = [
     "KINDS",
@@ -58,7 +59,7 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
       other keys are :class:`~input_design_ros.plants.jsbsim_config.JSBSimPlantConfig` fields.
       Dotted keys, as a ROS params file flattens nested ones, are nested back one level
       (``turbulence.type: milspec`` -> ``turbulence: {type: milspec}``).
-    - ``"example"``: the built-in two-mass system (:func:`~input_design_ros.examples.example_plant`);
+    - ``"example"``: the built-in two-mass system (:func:`~input_design_ros.plants.two_mass.example_plant`);
       key ``noise_std`` (process noise std, state units; default 0.01).
     - ``"linear"``: a known :class:`~input_design_ros.plants.linear.LinearPlant`
       ``x' = A x + B u + v``; ``A`` (n, n) and ``B`` (n, m) as lists of rows (or flat row-major
@@ -88,7 +89,6 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
         return JSBSimPlant(_nest_dotted(cfg), seed=seed)
     if kind == "example":
         _check_keys("example", cfg, _EXAMPLE_KEYS)
-        from ..examples import example_plant
 
         plant = example_plant(seed=seed, noise_std=_noise_std(cfg.get("noise_std", 0.01)))
         plant.kind = "example"  # a LinearPlant; plant_info reports what it was built as

@@ -1,0 +1,7 @@
+"""``python -m input_design_ros.cli``: the `input-design` command."""
+
+import sys
+
+from .main import main
+
+sys.exit(main())

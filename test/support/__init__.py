@@ -1,0 +1,1 @@
+"""Code the tests share (fixtures live in conftest.py): import it as ``support.<module>``."""
