@@ -7,7 +7,6 @@ Discretised exactly (zero-order hold) at dt = 0.1 s, with process noise.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 from .linear import LinearPlant
 
@@ -19,6 +18,8 @@ DT = 0.1
 def two_mass_model(dt: float = DT) -> tuple[np.ndarray, np.ndarray]:
     """Discrete (A 4x4, B 4x2): masses 1 kg and 2 kg, springs 4 N/m to the wall and 2 N/m
     between them, dampers 0.3 N s/m."""
+    from scipy.signal import cont2discrete  # scipy.signal costs ~0.5 s to import: only here
+
     m1, m2, k1, k12, c = 1.0, 2.0, 4.0, 2.0, 0.3
     Ac = np.array([
         [0, 0, 1, 0],
