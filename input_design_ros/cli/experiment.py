@@ -1,4 +1,5 @@
-"""`input-design experiment` and `input-design demo`: the CLI side of :mod:`experiments`."""
+"""`input-design experiment` and `input-design report`: the CLI side of :mod:`input_design_ros.experiments`
+and :mod:`input_design_ros.reports` (a bag's report, or an experiment folder re-summarised)."""
 
 from __future__ import annotations
 

@@ -2,20 +2,16 @@
 the bag, the report."""
 
 import json
-import subprocess
-import sys
 
 import pytest
+from support.cli import cli
 
 pytestmark = pytest.mark.ros  # the demo graph: node processes over DDS
 
 
 def test_fast_linear_demo_summary_bag_and_report(ros_env, tmp_path):
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "input_design_ros.cli", "demo", "--aircraft", "linear", "--fast",
-                           "--duration", "20", "--out", str(out), "--json"],
-                          capture_output=True, text=True, timeout=240)
-    assert done.returncode == 0, done.stderr
+    done = cli("demo", "--aircraft", "linear", "--fast", "--duration", "20", "--out", out, "--json", timeout=240)
     summary = json.loads(done.stdout)
     for key in ("epochs", "final_trace_gamma", "final_rmse", "solve_time_median_s", "solve_time_max_s",
                 "commands_sent", "commands_outside_limits", "watchdog_takeovers", "samples_rejected"):

@@ -3,6 +3,8 @@ and one-line errors."""
 
 import csv
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -102,3 +104,11 @@ def test_rank_deficient_data_is_explained(tmp_path):
     np.savez(path, X=X, U=U, control_names=np.array(["elevator"]))
     proc = cli("identify", path, check=False)
     assert proc.returncode == 2 and "constant: elevator" in proc.stderr
+
+
+def test_python_dash_m_runs_the_same_command(data):
+    """``python -m input_design_ros.cli`` (the package's __main__) is the console script's command."""
+    via_m = subprocess.run([sys.executable, "-m", "input_design_ros.cli", "identify", str(data), "--json"],
+                           capture_output=True, text=True, timeout=300)
+    assert via_m.returncode == 0, via_m.stderr
+    assert json.loads(via_m.stdout) == json.loads(cli("identify", data, "--json").stdout)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support.cli import cli
 from support.ros_graph import DT_NS, Graph, joint_states, last_status, private_env
 
 from input_design_ros.bag import BagReader, decode
@@ -102,8 +103,6 @@ def test_the_field_bag_is_identified_offline_as_the_identifier_did_live(field_fl
     """The bag path reads the images through the same pairing and session: the same six modes,
     the true eigenvalues, and the live identifier's final model (its last sample or so apart)."""
     import json
-    import subprocess
-    import sys
 
     from input_design_ros.bag.samples import read_samples
 
@@ -117,8 +116,6 @@ def test_the_field_bag_is_identified_offline_as_the_identifier_did_live(field_fl
     assert np.max(np.abs(offline - np.sort_complex(np.linalg.eigvals(A_true)))) < 0.05
     live = recorded_models(bag)[-1][1]
     assert np.max(np.abs(offline - np.sort_complex(np.linalg.eigvals(live[:, :6])))) < 0.02
-    done = subprocess.run([sys.executable, "-m", "input_design_ros.cli", "identify", str(bag), "--json"],
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
+    done = cli("identify", bag, "--json")
     out = json.loads(done.stdout)
     assert np.array(out["A"]).shape == (6, 6) and out["pairing"]

@@ -3,10 +3,12 @@ the known linear plant, every message recorded; then the bag read back offline."
 
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
 import pytest
+from support.cli import cli as run_cli
 from support.ros_graph import DT_NS, LINEAR, Graph, joint_states, last_status, private_env
 
 from input_design_ros.bag import BagReader
@@ -178,17 +180,10 @@ def test_every_recorded_message_decodes_through_independent_readers(flown):
 
 
 def test_plan_and_export_a_bag_from_the_command_line(flown, tmp_path):
-    import json
-    import subprocess
-    import sys
-
     bag, _ = flown
 
     def cli(*args):
-        done = subprocess.run([sys.executable, "-m", "input_design_ros.cli", *map(str, args)],
-                              capture_output=True, text=True, timeout=120)
-        assert done.returncode == 0, done.stderr
-        return done.stdout
+        return run_cli(*args, timeout=120).stdout
 
     plan = json.loads(cli("plan", bag, "--config", LINEAR, "--method", "lp", "--json"))
     assert np.array(plan["u"]).shape == (30, 2) and plan["status"] in ("optimal", "max_iters")
