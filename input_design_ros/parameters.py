@@ -187,8 +187,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p("startup_wait_s", DOUBLE, 30.0, "wall seconds to wait before the first sample for wait_for_subscribers "
        "subscribers and, in lockstep, a commander", (BRIDGE, REPLAY), minimum=0.0),
     _p("wait_for_subscribers", INTEGER, 0, "subscribers to wait for before the first sample (bridge: of the "
-       "state and of the applied inputs, e.g. identifier, planner, recorder: 3; replay: of every replayed topic)",
-       (BRIDGE, REPLAY), minimum=0),
+       "state, e.g. identifier, planner, recorder: 3; replay: of every replayed topic)", (BRIDGE, REPLAY), minimum=0),
     _p("initial_flight.seconds", DOUBLE, 60.0, "stabilised, excited initial flight [s]", (BRIDGE, EXPERIMENT),
        minimum=0.0),
     _p("initial_flight.excitation", DOUBLE, 0.5, "its held random excitation, share of each input's limit",

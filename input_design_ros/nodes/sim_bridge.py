@@ -185,9 +185,7 @@ class SimBridge(Node):
         deadline = time.monotonic() + self.params["startup_wait_s"]
         want = self.params["wait_for_subscribers"]
         while not self._stop.is_set() and time.monotonic() < deadline:
-            # A sample is a state and the input applied over it: a subscriber matched on one but
-            # not yet on the other (discovery is per endpoint) would record half the first samples.
-            ready = min(self.pub_state.get_subscription_count(), self.pub_applied.get_subscription_count()) >= want
+            ready = self.pub_state.get_subscription_count() >= want
             if self.lockstep:
                 ready = ready and self.count_publishers(M.COMMANDS) > 0
             if ready:
