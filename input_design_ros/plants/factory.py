@@ -4,8 +4,10 @@ The experiments (:class:`~input_design_ros.experiments.scenarios.Scenario`) and 
 ``plant.*`` parameters; both build from them here, so neither imports the other:
 
 - :func:`make_plant` builds a plant from the flat ``plant.*`` keys (prefix removed);
-- :func:`make_stabilizer` gives the controller the initial data are flown under;
-- :func:`plant_info` describes a plant as plain lists / floats for a planner that has none;
+- :func:`make_stabilizer` gives the controller the initial data are flown under (and a bridge
+  holds the vehicle with);
+- :func:`plant_info` describes a plant as plain lists / floats for a planner that has none
+  (with its truth ``A``, ``B`` where it has a small one, to score a fit against);
 - :class:`InitialFlight` (re-exported from :mod:`~input_design_ros.plants.stabilizer`) flies the
   initial data one sample at a time, bit-identical to :func:`fly_initial_data`.
 
@@ -29,8 +31,16 @@ from typing import Any
 import numpy as np
 
 from .base import Plant, PlantConfigError
+from .jsbsim_truth import TruthError
 from .linear import FieldLinearPlant, LinearPlant
-from .stabilizer import InitialFlight, LQRStabilizer, fly_initial_data
+from .stabilizer import (
+    STABILIZER_TYPES,
+    InitialFlight,
+    LQRStabilizer,
+    StabilizerSettings,
+    fly_initial_data,
+    linear_plant_lqr,
+)
 from .two_mass import example_plant
 
 __all__ = [
@@ -45,9 +55,14 @@ __all__ = [
 
 KINDS = ("jsbsim", "example", "linear", "cylinder")
 
-_EXAMPLE_KEYS = ("noise_std",)
+# Sections of a known linear plant's keys, nested ({disturbance: {std: ..}}) or flat and dotted
+# (disturbance.std: .., as a ROS params file flattens them): the keys each one takes.
+_SECTIONS = {"disturbance": ("std", "tau_s"), "stabilizer": ("type", "typical_deviation")}
+_EXAMPLE_KEYS = ("noise_std", *_SECTIONS)
 _LINEAR_KEYS = ("A", "B", "npz", "noise_std", "dt", "u_min", "u_max", "state_names", "control_names", "x0",
-                "field_shape")
+                "field_shape", *_SECTIONS)
+# plant_info lists a plant's truth A, B only up to this many states (n^2 floats in a latched message).
+TRUTH_MAX_STATES = 100
 
 
 def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
@@ -60,7 +75,8 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
       Dotted keys, as a ROS params file flattens nested ones, are nested back one level
       (``turbulence.type: milspec`` -> ``turbulence: {type: milspec}``).
     - ``"example"``: the built-in two-mass system (:func:`~input_design_ros.plants.two_mass.example_plant`);
-      key ``noise_std`` (process noise std, state units; default 0.01).
+      key ``noise_std`` (process noise std, state units; default 0.01), and ``disturbance.*``,
+      ``stabilizer.*`` as for ``linear``.
     - ``"linear"``: a known :class:`~input_design_ros.plants.linear.LinearPlant`
       ``x' = A x + B u + v``; ``A`` (n, n) and ``B`` (n, m) as lists of rows (or flat row-major
       lists, since ROS parameters cannot nest), or ``npz``: a path to an ``.npz`` with arrays
@@ -71,6 +87,17 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
       it is a :class:`~input_design_ros.plants.linear.FieldLinearPlant`: ``A``, ``B`` are the
       latent (q, q), (q, m) dynamics and the measured state is their lift into a rows x cols
       field (n = rows * cols), a field plant with exact truth.
+
+      Both known linear kinds take two sections, nested (``disturbance: {std: 0.01}``) or dotted
+      (``disturbance.std: 0.01``), "per state" meaning the latent state for a field plant:
+      ``disturbance.std`` (>= 0, scalar or per state, state units; default 0 = off) and
+      ``disturbance.tau_s`` (s, >= 0; default 0 = white): a coloured process disturbance added
+      to the state update, outside the identification model (seeded by ``seed``; see
+      :mod:`~input_design_ros.plants.linear`); ``stabilizer.type`` (``auto`` default: an LQR
+      when ``A`` is open-loop unstable, spectral radius >= 1; ``lqr``; ``none``; the bare
+      string ``stabilizer: lqr`` says the same) and ``stabilizer.typical_deviation`` (> 0,
+      scalar or per state, state units: Bryson's weights; default derived, see
+      :func:`~input_design_ros.plants.stabilizer.reach_deviation`) for :func:`make_stabilizer`.
 
     - ``"cylinder"``: flow past a rotating cylinder (:class:`~input_design_ros.plants.cylinder.CylinderPlant`,
       lbmpy); keys ``grid`` (``"320x160"``), ``reynolds``, ``length`` (``radius``/``diameter``),
@@ -88,10 +115,16 @@ def make_plant(params: Mapping[str, Any], seed: int = 0) -> Plant:
 
         return JSBSimPlant(_nest_dotted(cfg), seed=seed)
     if kind == "example":
+        cfg = _nest_sections(cfg)
         _check_keys("example", cfg, _EXAMPLE_KEYS)
 
         plant = example_plant(seed=seed, noise_std=_noise_std(cfg.get("noise_std", 0.01)))
         plant.kind = "example"  # a LinearPlant; plant_info reports what it was built as
+        n = plant.A.shape[0]
+        std, tau_s = _disturbance(cfg.get("disturbance"), n)
+        if np.any(std > 0):  # restarts the disturbance from the seed: as if built with it
+            plant.set_disturbance(std, tau_s)
+        plant.stabilizer_settings = _stabilizer_settings(cfg.get("stabilizer"), n)
         return plant
     if kind == "linear":
         return _linear_plant(cfg, seed)
@@ -106,13 +139,25 @@ def make_stabilizer(plant) -> LQRStabilizer:
     """The controller initial data are flown under: ``u = -K (x - x_trim)``, (n,) -> (m,).
 
     Plants with a truth linearisation (JSBSim aircraft) get
-    :meth:`LQRStabilizer.from_plant` (an LQR on their discrete truth); known linear plants
-    (``linear``, ``example``) need no stabiliser and get a zero gain about ``x_trim``, so their
-    initial data are the excitation alone.  Uses the plant's ``x_trim`` and limits as its
-    last reset left them (a JSBSim plant trims to the same point at every reset).
+    :meth:`LQRStabilizer.from_plant` (an LQR on their discrete truth).  Known linear plants
+    (``linear``, ``example``) that are open-loop stable (spectral radius of ``A`` < 1) need no
+    stabiliser and get a zero gain about ``x_trim``, so their initial data are the excitation
+    alone; an unstable one gets a Bryson LQR on its exact ``A``, ``B``
+    (:func:`~input_design_ros.plants.stabilizer.linear_plant_lqr`; ``plant.stabilizer.*``
+    chooses otherwise).  Other plants (the cylinder) get a zero gain.  Uses the plant's
+    ``x_trim`` and limits as its last reset left them (a JSBSim plant trims to the same point
+    at every reset).  Raises :class:`PlantConfigError` for an LQR the limits cannot weigh
+    (unbounded inputs) or an unstabilisable plant.
     """
     if hasattr(plant, "linearization"):
         return LQRStabilizer.from_plant(plant)
+    if isinstance(plant, LinearPlant):
+        try:
+            lqr = linear_plant_lqr(plant, plant.stabilizer_settings)
+        except ValueError as exc:
+            raise PlantConfigError(f"plant.stabilizer: {exc}") from None
+        if lqr is not None:
+            return lqr
     return LQRStabilizer(np.zeros((len(plant.control_names), len(plant.state_names))),
                          np.asarray(plant.x_trim, float))
 
@@ -124,6 +169,13 @@ def plant_info(plant) -> dict[str, Any]:
     lists of str; ``dt`` float (s); ``x_trim`` (n,) absolute state at the operating point (SI);
     ``u_trim``, ``u_min``, ``u_max`` (m,) in the plant's command units (``u_min``/``u_max`` may
     be +-inf for an unbounded linear plant); plus ``kind`` and ``aircraft`` where known.
+
+    ``truth_A`` (n * n) and ``truth_B`` (n * m), flat row-major lists of floats, where the
+    plant has a truth of at most :data:`TRUTH_MAX_STATES` states (so a planner can score its
+    fit): a known linear plant's exact discrete ``x' = A x + B u`` (``linear``, ``example``),
+    a JSBSim aircraft's linearisation at trim, discretised at ``dt``, about ``x_trim`` (already
+    computed when the plant was built; none with ``compute_truth: false``).  Field plants (whose
+    truth is latent) and the cylinder have none.
     """
     info: dict[str, Any] = {}
     kind = getattr(plant, "kind", None)
@@ -143,10 +195,30 @@ def plant_info(plant) -> dict[str, Any]:
     info["dt"] = float(plant.dt)
     for key in ("u_trim", "u_min", "u_max") if field_shape is not None else ("x_trim", "u_trim", "u_min", "u_max"):
         info[key] = [float(v) for v in np.asarray(getattr(plant, key), dtype=float).ravel()]
+    truth = None if field_shape is not None else _small_truth(plant)
+    if truth is not None:
+        info["truth_A"], info["truth_B"] = ([float(v) for v in M.ravel()] for M in truth)
     return info
 
 
 # -- helpers ----------------------------------------------------------------------------
+
+def _small_truth(plant) -> tuple[np.ndarray, np.ndarray] | None:
+    """The plant's discrete truth (A (n, n), B (n, m)) on its own state vector, or None."""
+    if len(plant.state_names) > TRUTH_MAX_STATES:
+        return None
+    if isinstance(plant, LinearPlant):
+        A, B = plant.truth()
+    elif getattr(plant, "linearization", None) is not None:
+        try:  # mapped and discretised once, then cached by the plant
+            A, B = plant.truth()
+        except TruthError:  # a state the linearisation does not reach: no truth, not an error
+            return None
+    else:
+        return None
+    n, m = len(plant.state_names), len(plant.control_names)
+    return (A, B) if A.shape == (n, n) and B.shape == (n, m) else None
+
 
 def _check_keys(kind: str, cfg: Mapping[str, Any], known: tuple[str, ...]) -> None:
     unknown = sorted(set(cfg) - set(known))
@@ -174,6 +246,97 @@ def _nest_dotted(cfg: Mapping[str, Any]) -> dict[str, Any]:
             )
         out[head] = sub
     return out
+
+
+def _nest_sections(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """``cfg`` with each of :data:`_SECTIONS`' dotted keys (``disturbance.std``) nested under its
+    head; other keys, dotted or not, untouched (so an unknown one is reported as written)."""
+    out: dict[str, Any] = {}
+    dotted: dict[str, dict[str, Any]] = {}
+    for key, value in cfg.items():
+        head, dot, tail = str(key).partition(".")
+        if dot and head in _SECTIONS:
+            dotted.setdefault(head, {})[tail] = value
+        else:
+            out[key] = value
+    for head, sub in dotted.items():
+        given = out.get(head)
+        if head == "stabilizer" and isinstance(given, str) and "type" not in sub:
+            sub = {"type": given, **sub}  # plant.stabilizer: lqr beside plant.stabilizer.typical_deviation
+        elif given is not None:
+            raise PlantConfigError(
+                f"plant.{head} is given both as a value and as plant.{head}.* keys "
+                f"({sorted(sub)}); give one of them"
+            )
+        out[head] = sub
+    return out
+
+
+def _section(head: str, value: Any) -> dict[str, Any]:
+    """The section ``plant.<head>`` as a dict of its known keys (None: empty)."""
+    if value is None:
+        return {}
+    known = _SECTIONS[head]
+    if not isinstance(value, Mapping):
+        raise PlantConfigError(
+            f"plant.{head} must be a mapping of {', '.join(known)} (or the dotted keys "
+            f"{', '.join(f'plant.{head}.{k}' for k in known)}), got {value!r}"
+        )
+    unknown = sorted(set(map(str, value)) - set(known))
+    if unknown:
+        raise PlantConfigError(
+            f"plant.{head}: unknown key(s) {[f'plant.{head}.{k}' for k in unknown]}; known keys: "
+            f"{', '.join(f'plant.{head}.{k}' for k in known)}"
+            + (" (it is seeded by the plant's seed)" if head == "disturbance" and "seed" in unknown else "")
+        )
+    return {str(k): v for k, v in value.items()}
+
+
+def _per_state(field: str, value: Any, n: int, positive: bool) -> np.ndarray:
+    """A number or n numbers (one per state), finite and >= 0 (> 0 if ``positive``), as (n,)."""
+    bound = "> 0" if positive else ">= 0"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"{field} must be a number or {n} numbers {bound} (one per state, state "
+                               f"units), got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise PlantConfigError(f"{field} must be a number or {n} numbers (one per state, state units), "
+                               f"got {arr.size}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0 if positive else arr < 0):
+        raise PlantConfigError(f"{field} must be finite numbers {bound} (state units), got {arr.tolist()}")
+    return arr
+
+
+def _disturbance(value: Any, n: int) -> tuple[np.ndarray, float]:
+    """``plant.disturbance`` -> (std (n,), tau_s); std 0 (off) unless given."""
+    sec = _section("disturbance", value)
+    std = _per_state("plant.disturbance.std", sec.get("std", 0.0), n, positive=False)
+    tau_s = sec.get("tau_s", 0.0)
+    try:
+        tau_s = float(tau_s)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"plant.disturbance.tau_s must be a time constant in seconds (>= 0; 0 = white), "
+                               f"got {tau_s!r}") from None
+    if not math.isfinite(tau_s) or tau_s < 0:
+        raise PlantConfigError(f"plant.disturbance.tau_s must be a time constant in seconds (>= 0; 0 = white), "
+                               f"got {tau_s!r}")
+    return std, tau_s
+
+
+def _stabilizer_settings(value: Any, n: int) -> StabilizerSettings:
+    """``plant.stabilizer`` (a section, or the bare type as a string) -> its settings."""
+    sec = _section("stabilizer", {"type": value} if isinstance(value, str) else value)
+    kind = sec.get("type", "auto")
+    if kind not in STABILIZER_TYPES:
+        raise PlantConfigError(f"plant.stabilizer.type: {kind!r} is not one of {', '.join(STABILIZER_TYPES)} "
+                               f"(auto: an LQR only when the plant is open-loop unstable)")
+    dev = sec.get("typical_deviation")
+    if dev is not None:
+        dev = tuple(_per_state("plant.stabilizer.typical_deviation", dev, n, positive=True).tolist())
+    return StabilizerSettings(type=kind, typical_deviation=dev)
 
 
 def _noise_std(value: Any, field: str = "plant.noise_std") -> float:
@@ -297,9 +460,13 @@ def _field_shape(value: Any) -> tuple[int, int]:
 
 
 def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
+    cfg = _nest_sections(cfg)
     _check_keys("linear", cfg, _LINEAR_KEYS)
     A, B = _model(cfg)
     n, m = B.shape
+    # Sizes per dynamic state: a field plant's latent one (its disturbance and LQR live there).
+    disturbance_std, disturbance_tau_s = _disturbance(cfg.get("disturbance"), n)
+    stabilizer = _stabilizer_settings(cfg.get("stabilizer"), n)
     field_shape = None
     if cfg.get("field_shape") is not None:
         field_shape = _field_shape(cfg["field_shape"])
@@ -329,7 +496,7 @@ def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
             raise PlantConfigError(f"plant.x0 must be {n} numbers (one per state), got {x0!r}") from None
         if x0.shape != (n,) or not np.all(np.isfinite(x0)):
             raise PlantConfigError(f"plant.x0 must be {n} finite numbers (one per state), got {x0.tolist()}")
-    return (LinearPlant if field_shape is None else partial(FieldLinearPlant, field_shape=field_shape))(
+    plant = (LinearPlant if field_shape is None else partial(FieldLinearPlant, field_shape=field_shape))(
         A, B,
         noise_std=_noise_std(cfg.get("noise_std", 0.0)),
         dt=dt,
@@ -339,4 +506,8 @@ def _linear_plant(cfg: Mapping[str, Any], seed: int) -> LinearPlant:
         state_names=_names("plant.state_names", cfg.get("state_names"), n, "state"),
         control_names=_names("plant.control_names", cfg.get("control_names"), m, "input"),
         seed=seed,
+        disturbance_std=disturbance_std,
+        disturbance_tau_s=disturbance_tau_s,
     )
+    plant.stabilizer_settings = stabilizer
+    return plant

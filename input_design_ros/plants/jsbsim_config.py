@@ -33,6 +33,10 @@ class JSBSimConfigError(PlantConfigError):
 
 
 TURBULENCE_TYPES = {"none": 0, "milspec": 3, "tustin": 4}
+# A steady wind's keys (m/s, the air mass's velocity in the local NED frame: north_mps 5 blows
+# towards the north) and the JSBSim properties (ft/s) they set.
+WIND_PROPERTIES = {"north_mps": "atmosphere/wind-north-fps", "east_mps": "atmosphere/wind-east-fps",
+                   "down_mps": "atmosphere/wind-down-fps"}
 
 
 @dataclass
@@ -47,7 +51,11 @@ class JSBSimPlantConfig:
     names or ``(name, jsbsim_property)`` / ``(name, property, lo, hi)`` tuples.
     ``u_min`` / ``u_max`` are deviation-from-trim limits in normalised command units
     (``u_min`` defaults to ``-u_max``).  ``turbulence``: ``{'type': 'none'|'milspec'|'tustin',
-    'windspeed_20ft_mps': float, 'severity': int 0-7}``.  ``measurement_noise_std``: a scalar
+    'windspeed_20ft_mps': float, 'severity': int 0-7}``.  ``wind``: a steady wind
+    ``{'north_mps', 'east_mps', 'down_mps'}`` (m/s, the air mass's velocity in the local NED
+    frame, each default 0); like turbulence it starts after the trim, so the aircraft is trimmed
+    (and its truth linearised) in calm air and meets the wind as a step at t = 0.
+    ``measurement_noise_std``: a scalar
     or one standard deviation per state (SI), added to every returned state.
     ``fcs_overrides``: JSBSim properties set before trimming (the F-16 default bypasses the
     fly-by-wire).  ``truth_ignore``: ``FGLinearization`` states the truth may treat as frozen
@@ -66,6 +74,7 @@ class JSBSimPlantConfig:
     u_min: Sequence[float] | None = None
     u_max: Sequence[float] | None = None
     turbulence: Mapping[str, Any] | None = None
+    wind: Mapping[str, Any] | None = None
     measurement_noise_std: float | Sequence[float] | None = None
     seed: int = 0
     fcs_overrides: Mapping[str, float] | None = None
@@ -106,6 +115,7 @@ class _Resolved:
     u_max_cfg: np.ndarray
     noise_std: np.ndarray
     turbulence: tuple[int, float, int]  # (turb-type, windspeed fps, severity)
+    wind: tuple[tuple[str, float], ...]  # (JSBSim property, ft/s) of the nonzero steady-wind components
     fcs_overrides: tuple[tuple[str, float], ...]
     fuel_freeze: bool
     truth_ignore: tuple[str, ...]
@@ -191,6 +201,30 @@ def _vector(name: str, value: Any, size: int, default: float | None = None) -> n
     return arr
 
 
+def _wind(value: Any) -> tuple[tuple[str, float], ...]:
+    """``wind`` -> the (property, ft/s) pairs to set; zero components are left out (none set =
+    JSBSim's calm default, so a flight without wind is the same with ``wind: {north_mps: 0}``)."""
+    if value is None:
+        return ()
+    if not isinstance(value, Mapping):
+        raise JSBSimConfigError(f"wind must be a mapping of {', '.join(WIND_PROPERTIES)} (m/s), got {value!r}")
+    unknown = sorted(set(map(str, value)) - set(WIND_PROPERTIES))
+    if unknown:
+        raise JSBSimConfigError(f"wind: unknown key(s) {unknown}; use {', '.join(WIND_PROPERTIES)} (m/s, NED)")
+    out = []
+    for key, prop in WIND_PROPERTIES.items():
+        raw = value.get(key, 0.0)
+        try:
+            mps = float(raw)
+        except (TypeError, ValueError):
+            raise JSBSimConfigError(f"wind.{key} must be a speed in m/s, got {raw!r}") from None
+        if not math.isfinite(mps):
+            raise JSBSimConfigError(f"wind.{key} must be a finite speed in m/s, got {raw!r}")
+        if mps != 0.0:
+            out.append((prop, mps / FT))
+    return tuple(out)
+
+
 def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
     """Merge a config with its aircraft's defaults and validate it (errors name the field)."""
     if config.aircraft not in AIRCRAFT_DEFAULTS:
@@ -267,6 +301,8 @@ def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
     if wind < 0:
         raise JSBSimConfigError(f"turbulence.windspeed_20ft_mps must be >= 0, got {wind}")
 
+    wind_fps = _wind(config.wind)
+
     overrides = dict(d.fcs_overrides if config.fcs_overrides is None else config.fcs_overrides)
     return _Resolved(
         model=d.model,
@@ -282,6 +318,7 @@ def resolve_config(config: JSBSimPlantConfig) -> _Resolved:
         u_max_cfg=u_max,
         noise_std=noise,
         turbulence=(TURBULENCE_TYPES[ttype], wind / FT, severity),
+        wind=wind_fps,
         fcs_overrides=tuple((str(k), float(v)) for k, v in overrides.items()),
         fuel_freeze=bool(config.fuel_freeze),
         truth_ignore=tuple(str(s) for s in config.truth_ignore),

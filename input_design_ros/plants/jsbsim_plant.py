@@ -160,7 +160,7 @@ class JSBSimPlant:
             t0 = time.perf_counter()
             # Calm air: the truth is the linearisation of the trimmed aircraft, and
             # FGLinearization on a turbulent instance did not return within 5 minutes.
-            fdm = self._build_trimmed(jsbsim_seed=0, turbulence=False)
+            fdm = self._build_trimmed(jsbsim_seed=0, disturbed=False)
             self.linearization = _linearize(fdm, r.dt_int)
             del fdm  # FGLinearization re-initialised it; fly a fresh, untouched instance
             self.timings["linearization"] = self.linearization.seconds
@@ -173,7 +173,7 @@ class JSBSimPlant:
         return (f"{self.aircraft} at altitude {r.altitude_ft * FT:.1f} m ({r.altitude_ft:.0f} ft), "
                 f"true airspeed {r.airspeed_fps * FT:.2f} m/s ({r.airspeed_fps:.1f} ft/s)")
 
-    def _build_trimmed(self, jsbsim_seed: int, turbulence: bool = True):
+    def _build_trimmed(self, jsbsim_seed: int, disturbed: bool = True):
         r = self._r
         _quiet_jsbsim()
         fdm = _jsbsim.FGFDMExec(None)
@@ -209,11 +209,16 @@ class JSBSimPlant:
         if r.fuel_freeze:
             fdm["propulsion/fuel_freeze"] = 1
         fdm["simulation/randomseed"] = int(jsbsim_seed)
+        # Turbulence and wind start after the trim (the trim is in calm air, and so is the truth's
+        # instance, disturbed=False): the flight begins from the calm trim and meets them at t = 0.
         ttype, wind_fps, severity = r.turbulence
-        if ttype and turbulence:
+        if ttype and disturbed:
             fdm["atmosphere/turb-type"] = ttype
             fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = wind_fps
             fdm["atmosphere/turbulence/milspec/severity"] = severity
+        if disturbed:
+            for prop, fps in r.wind:
+                fdm[prop] = fps
         return fdm
 
     # -- Plant protocol ---------------------------------------------------------------

@@ -1,23 +1,48 @@
-"""A known discrete linear plant ``x_{t+1} = A x_t + B u_t + v_t``, ``v_t ~ N(0, sigma^2 I)``.
+"""A known discrete linear plant ``x_{t+1} = A x_t + B u_t + v_t + d_t``, ``v_t ~ N(0, sigma^2 I)``.
 
 For tests, for the epoch loop without a simulator, and for users who have a model (from
 config lists or an NPZ with arrays ``A``, ``B``).
+
+``v`` is the identification model's own noise (white, ``noise_std``).  ``d`` is an optional
+process disturbance that is *not* part of that model, to exercise a controller or a planner's
+robustness: first-order Gauss-Markov (coloured) noise per state,
+
+    d_{t+1} = a d_t + sqrt(1 - a^2) std w_t,   w_t ~ N(0, I),   a = exp(-dt / tau_s),
+
+started from its stationary distribution N(0, std^2), so its std is ``std`` at every step
+and its lag-k autocorrelation ``a^k`` (``tau_s`` 0: white).  It draws from a random stream of its
+own, seeded by the plant's seed, so turning it on leaves ``v`` (and every existing flight with
+it off) bit for bit what it was.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
+# The disturbance's random stream: the plant's seed, spawned (``SeedSequence`` spawn key) so
+# it is independent of the noise stream ``default_rng(seed)`` draws from.
+_DISTURBANCE_STREAM = 1
+
 
 class LinearPlant:
-    """A (n x n), B (n x m), noise_std sigma (state units), dt [s]; u clamped to [u_min, u_max]."""
+    """A (n x n), B (n x m), noise_std sigma (state units), dt [s]; u clamped to [u_min, u_max].
+
+    ``disturbance_std`` (scalar or (n,), state units per sample, >= 0; default 0 = off) and
+    ``disturbance_tau_s`` (s, >= 0; 0 = white) set the process disturbance ``d`` (module
+    docstring); ``last_disturbance`` (n,) is the ``d`` the last ``step`` added (zeros when off).
+    """
 
     kind = "linear"  # what plant_info reports; the factory's example plant overrides it
+    # What plant.stabilizer.* asked for (a stabilizer.StabilizerSettings, set by the factory;
+    # None: the default, auto): factory.make_stabilizer reads it, the plant never does.
+    stabilizer_settings = None
 
     def __init__(self, A, B, noise_std: float = 0.0, dt: float = 1.0, x0=None,
-                 u_min=None, u_max=None, state_names=None, control_names=None, seed: int = 0):
+                 u_min=None, u_max=None, state_names=None, control_names=None, seed: int = 0,
+                 disturbance_std=0.0, disturbance_tau_s: float = 0.0):
         self.A = np.asarray(A, float)
         self.B = np.asarray(B, float)
         n, m = self.B.shape
@@ -36,6 +61,7 @@ class LinearPlant:
         self._x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
         self._seed = seed
         self.last_clamped = False
+        self._set_disturbance(disturbance_std, disturbance_tau_s)
         self.reset(seed)
 
     @classmethod
@@ -47,11 +73,59 @@ class LinearPlant:
         return self.A.copy(), self.B.copy()
 
     def reset(self, seed: int | None = None) -> np.ndarray:
-        self._rng = np.random.default_rng(self._seed if seed is None else seed)
+        """Back to ``x0``; ``seed`` (default: the plant's) restarts the noise and the disturbance."""
+        seed = self._seed if seed is None else seed
+        self._rng = np.random.default_rng(seed)
+        self._restart_disturbance(seed)
         self.x = self._x0.copy()
         self.last_x = self.x.copy()
         self.last_u = np.zeros(self.B.shape[1])
         return self.x.copy()
+
+    def set_disturbance(self, std=0.0, tau_s: float = 0.0) -> None:
+        """Set the process disturbance (std scalar or (n,) state units, tau_s [s]) and restart it
+        from the seed of the last reset: a plant built and then given a disturbance flies as one
+        built with it."""
+        self._set_disturbance(std, tau_s)
+        self._restart_disturbance(self._reset_seed)
+
+    def _set_disturbance(self, std, tau_s: float) -> None:
+        size = self.A.shape[0]  # the dynamic state: a field plant's latent one
+        try:
+            std = np.broadcast_to(np.asarray(std, dtype=float), (size,)).copy()
+        except ValueError:
+            raise ValueError(f"disturbance std must be a number or {size} numbers (one per state), "
+                             f"got {np.shape(std)}") from None
+        if not np.all(np.isfinite(std)) or np.any(std < 0):
+            raise ValueError(f"disturbance std must be finite numbers >= 0, got {std.tolist()}")
+        tau_s = float(tau_s)
+        if not math.isfinite(tau_s) or tau_s < 0:
+            raise ValueError(f"disturbance tau_s must be a finite number of seconds >= 0, got {tau_s}")
+        self.disturbance_std = std
+        self.disturbance_tau_s = tau_s
+        # a = exp(-dt / tau): the per-sample correlation of a continuous first-order process
+        # sampled every dt; the innovation's sqrt(1 - a^2) keeps the stationary std at ``std``.
+        self._dist_a = math.exp(-self.dt / tau_s) if tau_s > 0 else 0.0
+        self._dist_gain = math.sqrt(1.0 - self._dist_a**2)
+        self._disturbed = bool(np.any(std > 0))
+
+    def _restart_disturbance(self, seed) -> None:
+        self._reset_seed = seed
+        size = self.A.shape[0]
+        self.last_disturbance = np.zeros(size)
+        if not self._disturbed:
+            self._dist_rng, self._d = None, np.zeros(size)
+            return
+        self._dist_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_DISTURBANCE_STREAM,)))
+        self._d = self.disturbance_std * self._dist_rng.standard_normal(size)  # stationary start
+
+    def _next_disturbance(self) -> np.ndarray:
+        """The ``d_t`` (A.shape[0],) to add at this step; advances the process to ``d_{t+1}``."""
+        d = self._d
+        w = self._dist_rng.standard_normal(d.size)
+        self._d = self._dist_a * d + self._dist_gain * self.disturbance_std * w
+        self.last_disturbance = d.copy()
+        return d
 
     def _applied(self, u) -> np.ndarray:
         """The command u (m,) checked and clamped to the limits (``last_clamped`` says if it was)."""
@@ -66,6 +140,8 @@ class LinearPlant:
         uc = self._applied(u)
         noise = self.noise_std * self._rng.standard_normal(self.x.size) if self.noise_std else 0.0
         self.x = self.A @ self.x + self.B @ uc + noise
+        if self._disturbed:  # not even + 0 when off: flights without it stay bit for bit
+            self.x = self.x + self._next_disturbance()
         self.last_u = uc
         self.last_x = self.x.copy()
         return self.x.copy()
@@ -123,6 +199,8 @@ class FieldLinearPlant(LinearPlant):
         uc = self._applied(u)
         noise = self.noise_std * self._rng.standard_normal(self.z.size) if self.noise_std else 0.0
         self.z = self.A @ self.z + self.B @ uc + noise
+        if self._disturbed:  # in the latent state, so the field stays exactly rank q
+            self.z = self.z + self._next_disturbance()
         self.last_u = uc
         self.x = self.modes @ self.z
         self.last_x = self.x.copy()

@@ -15,10 +15,17 @@ near trim, where the linear truth holds, while the excitation ``e`` (a held rand
 input) keeps ``Z = [X; U]`` well conditioned for least squares.  The feedback makes ``U``
 correlated with ``X``; that is fine for least squares, which needs only that ``Z Z^T`` be
 well conditioned.
+
+Known linear plants need none while they are stable, and get a zero gain; an open-loop unstable
+one (spectral radius of ``A`` >= 1, e.g. ``config/unstable.yaml``) would diverge under the
+excitation alone, so it gets the same Bryson LQR on its exact ``A``, ``B``
+(:func:`linear_plant_lqr`), with typical deviations taken from a config or derived from how far
+the inputs can push each state (:func:`reach_deviation`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -26,6 +33,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from .aircraft import STATE_CATALOGUE
+
+STABILIZER_TYPES = ("auto", "lqr", "none")
+REACH_SECONDS = 1.0  # reach_deviation's horizon: "a lot" is what the inputs do in about a second
 
 
 @dataclass
@@ -85,11 +95,119 @@ class LQRStabilizer:
         dev = np.asarray(typical_deviation, dtype=float)
         if dev.shape != (A.shape[0],) or np.any(dev <= 0):
             raise ValueError(f"typical_deviation must be {A.shape[0]} positive numbers, got {dev}")
-        u_lim = np.minimum(-np.asarray(plant.u_min), np.asarray(plant.u_max))
-        u_lim = np.where(u_lim > 0, u_lim, np.maximum(-np.asarray(plant.u_min), np.asarray(plant.u_max)))
-        Q = np.diag(1.0 / dev**2)
+        return cls.bryson(A, B, dev, input_scale(plant.u_min, plant.u_max), plant.x_trim, input_share)
+
+    @classmethod
+    def bryson(
+        cls,
+        A: np.ndarray,
+        B: np.ndarray,
+        typical_deviation: np.ndarray,
+        u_lim: np.ndarray,
+        x_ref: np.ndarray,
+        input_share: float = 0.5,
+    ) -> LQRStabilizer:
+        """:meth:`from_model` with Bryson's-rule weights: ``Q = diag(1 / typical_deviation^2)``
+        ((n,) state units; an entry of ``inf`` weighs that state 0) and
+        ``R = diag(1 / (input_share * u_lim)^2)`` ((m,) the inputs' limits, command units)."""
+        Q = np.diag(1.0 / typical_deviation**2)
         R = np.diag(1.0 / (input_share * u_lim) ** 2)
-        return cls.from_model(A, B, Q, R, plant.x_trim)
+        return cls.from_model(A, B, Q, R, x_ref)
+
+
+def input_scale(u_min, u_max) -> np.ndarray:
+    """Each input's limit as one size (m,): the nearer of ``-u_min`` and ``u_max``, or the
+    farther where the nearer is 0 (a one-sided input such as a throttle at idle)."""
+    u_min, u_max = np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float)
+    u_lim = np.minimum(-u_min, u_max)
+    return np.where(u_lim > 0, u_lim, np.maximum(-u_min, u_max))
+
+
+def spectral_radius(A: np.ndarray) -> float:
+    """``max |eig(A)|``: >= 1 means the discrete plant is not asymptotically stable open loop."""
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(A, dtype=float)))))
+
+
+def reach_deviation(A: np.ndarray, B: np.ndarray, u_lim: np.ndarray, steps: int) -> np.ndarray:
+    """How far the inputs can push each state in ``steps`` samples (n,), state units.
+
+    The square root of the diagonal of ``sum_{k < steps} A^k B diag(u_lim^2) B' A^k'``: the rms
+    state a random input of the limits' size reaches.  A typical deviation for Bryson's rule
+    that needs no per-plant tuning: the LQR then spends about half the limits on the
+    excursions the inputs themselves could cause.  A state no input reaches gets ``inf``
+    (weight 0).
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    M = B * np.asarray(u_lim, dtype=float)  # B diag(u_lim)
+    W = np.zeros((A.shape[0], A.shape[0]))
+    for _ in range(steps):
+        W += M @ M.T
+        M = A @ M
+    reach = np.sqrt(np.clip(np.diag(W), 0.0, None))
+    # Relative to the largest reach, below rounding is "not reached".
+    return np.where(reach > 1e-12 * max(reach.max(), 1e-300), reach, np.inf)
+
+
+@dataclass(frozen=True)
+class StabilizerSettings:
+    """A known linear plant's stabiliser, as ``plant.stabilizer.*`` asks for it.
+
+    ``type``: ``auto`` (an LQR when the plant is open-loop unstable, spectral radius >= 1, else
+    none), ``lqr`` (always) or ``none`` (a zero gain: the excitation alone);
+    ``typical_deviation`` (n,) state units: Bryson's "a lot" per state (default
+    :func:`reach_deviation` over :data:`REACH_SECONDS`).
+    """
+
+    type: str = "auto"
+    typical_deviation: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        if self.type not in STABILIZER_TYPES:
+            raise ValueError(f"stabilizer type {self.type!r} is not one of {', '.join(STABILIZER_TYPES)}")
+
+
+def linear_plant_lqr(plant, settings: StabilizerSettings | None = None) -> LQRStabilizer | None:
+    """The LQR a known linear plant (``truth()`` its exact discrete ``A``, ``B``) is flown under,
+    or ``None`` where it needs none (``settings.type`` ``none``, or ``auto`` and stable).
+
+    Bryson's weights as :meth:`LQRStabilizer.from_plant`: ``Q = diag(1 / typical_deviation^2)``,
+    ``R = diag(1 / (0.5 u_lim)^2)`` (:func:`input_scale` of the finite limits), about
+    ``x_trim``.  A field plant (``modes``) is stabilised in its latent state and the gain is
+    lifted, ``K modes'`` (m, rows * cols): the field is ``modes z`` exactly; its stabiliser then
+    keeps no design model (``closed_loop_poles`` needs the latent ``A - B K``).
+    Raises ``ValueError`` for unbounded inputs or a plant no LQR can stabilise.
+    """
+    settings = settings or StabilizerSettings()
+    if settings.type == "none":
+        return None
+    A, B = plant.truth()
+    radius = spectral_radius(A)
+    if settings.type == "auto" and radius < 1.0:
+        return None
+    u_lim = input_scale(plant.u_min, plant.u_max)
+    if not np.all(np.isfinite(u_lim)) or np.any(u_lim <= 0):
+        names = [str(c) for c, v in zip(plant.control_names, u_lim) if not (math.isfinite(v) and v > 0)]
+        raise ValueError(f"the LQR stabiliser of this linear plant (spectral radius {radius:.4g}) weighs each "
+                         f"input by its limit, but input(s) {names} have none: give the plant finite "
+                         f"u_min / u_max")
+    if settings.typical_deviation is None:
+        dev = reach_deviation(A, B, u_lim, max(A.shape[0], math.ceil(REACH_SECONDS / plant.dt - 1e-9)))
+    else:
+        dev = np.broadcast_to(np.asarray(settings.typical_deviation, dtype=float), (A.shape[0],))
+    modes = getattr(plant, "modes", None)
+    x_ref = np.zeros(A.shape[0]) if modes is not None else plant.x_trim
+    try:
+        lqr = LQRStabilizer.bryson(A, B, dev, u_lim, x_ref)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ValueError(f"no LQR stabilises this linear plant (spectral radius {radius:.4g}): {exc}; an "
+                         f"unstable mode no input reaches cannot be stabilised") from None
+    closed = spectral_radius(A - B @ lqr.K)
+    if not closed < 1.0:  # the DARE's solution is stabilising only for a stabilisable (A, B)
+        raise ValueError(f"no LQR stabilises this linear plant (spectral radius {radius:.4g}, closed loop "
+                         f"{closed:.4g}): an unstable mode no input reaches cannot be stabilised")
+    if modes is None:
+        return lqr
+    return LQRStabilizer(K=lqr.K @ modes.T, x_ref=np.asarray(plant.x_trim, dtype=float).copy())
 
 
 def held_random_excitation(

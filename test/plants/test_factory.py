@@ -1,5 +1,6 @@
 """Plant factory: every kind builds, linear plants step exactly, errors name the field (field
-plants' too), ``plant_info`` serialises, and the step-wise initial flight is the batch one bit for bit."""
+plants' too), ``plant_info`` serialises (with the truth where there is one), JSBSim's wind and
+turbulence start after a calm trim, and the step-wise initial flight is the batch one bit for bit."""
 
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ from input_design_ros.plants.two_mass import STATE_NAMES, two_mass_model
 
 A2 = [[0.9, 0.1], [-0.2, 0.8]]
 B2 = [[0.0], [0.5]]
-INFO_KEYS = {"kind", "state_names", "control_names", "dt", "x_trim", "u_trim", "u_min", "u_max"}
+INFO_KEYS = {"kind", "state_names", "control_names", "dt", "x_trim", "u_trim", "u_min", "u_max", "truth_A", "truth_B"}
+M_PER_FT = 0.3048  # international foot
 
 
 @pytest.fixture(scope="module")
@@ -113,6 +115,21 @@ def test_linear_plant_from_npz_steps_exactly(tmp_path):
     ({"kind": "linear", "A": A2, "B": B2, "x0": [0.0]}, "plant.x0"),
     ({"kind": "example", "aircraft": "f16"}, "plant.aircraft"),
     ({"kind": "example", "noise_std": "loud"}, "plant.noise_std"),
+    ({"kind": "linear", "A": A2, "B": B2, "foo.bar": 1}, "plant.foo.bar"),
+    # the disturbance and stabiliser sections, nested or dotted
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance.std": -0.1}, "plant.disturbance.std must be finite"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance.std": [0.1, 0.1, 0.1]},
+     "plant.disturbance.std must be a number or 2"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance": {"std": "gusty"}}, "plant.disturbance.std"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance.tau_s": -1.0}, "plant.disturbance.tau_s"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance.seed": 3}, "plant.disturbance.seed"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance": 0.1}, "plant.disturbance must be a mapping"),
+    ({"kind": "linear", "A": A2, "B": B2, "disturbance": {"std": 0.1}, "disturbance.tau_s": 1.0}, "given both"),
+    ({"kind": "example", "disturbance": {"std": [0.1, -0.1, 0.0, 0.0]}}, "plant.disturbance.std"),
+    ({"kind": "linear", "A": A2, "B": B2, "stabilizer.type": "pid"}, "plant.stabilizer.type"),
+    ({"kind": "linear", "A": A2, "B": B2, "stabilizer": {"typical_deviation": 0.0}},
+     "plant.stabilizer.typical_deviation"),
+    ({"kind": "linear", "A": A2, "B": B2, "stabilizer.gain": 2.0}, "plant.stabilizer.gain"),
 ])
 def test_errors_name_the_field(params, field):
     with pytest.raises(PlantConfigError) as err:
@@ -145,6 +162,18 @@ def test_jsbsim_config_errors_are_plant_config_errors():
         make_plant({"kind": "jsbsim", "aircraft": "c172p", "altitude": 1000})
     with pytest.raises(PlantConfigError, match="plant.turbulence is given both"):
         make_plant({"aircraft": "c172p", "turbulence": {"type": "none"}, "turbulence.severity": 1})
+    with pytest.raises(PlantConfigError, match=r"wind: unknown key\(s\) \['west_mps'\]"):
+        make_plant({"aircraft": "c172p", "compute_truth": False, "wind.west_mps": 3.0})
+    with pytest.raises(PlantConfigError, match="wind.down_mps must be a finite speed"):
+        make_plant({"aircraft": "c172p", "compute_truth": False, "wind.down_mps": float("nan")})
+
+
+def test_the_stabilizer_section_takes_a_bare_type_beside_dotted_keys():
+    """A ROS params file may hold plant.stabilizer: lqr and plant.stabilizer.typical_deviation."""
+    plant = make_plant({"kind": "linear", "A": A2, "B": B2, "stabilizer": "lqr", "stabilizer.typical_deviation": 2.0})
+    assert plant.stabilizer_settings.type == "lqr" and plant.stabilizer_settings.typical_deviation == (2.0, 2.0)
+    with pytest.raises(PlantConfigError, match="given both"):
+        make_plant({"kind": "linear", "A": A2, "B": B2, "stabilizer": "lqr", "stabilizer.type": "none"})
 
 
 def test_initial_flight_needs_finite_limits():
@@ -187,6 +216,54 @@ def test_plant_info_of_every_kind_serialises(c172p):
     assert jsb["aircraft"] == "c172p" and jsb["state_names"] == list(c172p.state_names)
     assert jsb["x_trim"] == c172p.x_trim.tolist() and jsb["u_max"] == c172p.u_max.tolist()
     assert infos["linear"]["u_max"] == [float("inf")]
+
+
+def test_plant_info_gives_the_truth_row_major(c172p):
+    A, B = two_mass_model()
+    info = plant_info(make_plant({"kind": "example"}))
+    assert all(type(v) is float for k in ("truth_A", "truth_B") for v in info[k])
+    np.testing.assert_array_equal(np.reshape(info["truth_A"], (4, 4)), A)  # row by row
+    np.testing.assert_array_equal(np.reshape(info["truth_B"], (4, 2)), B)
+    assert plant_info(make_plant({"kind": "linear", "A": A2, "B": B2}))["truth_B"] == [0.0, 0.5]
+    jsb = plant_info(c172p)
+    np.testing.assert_array_equal(np.reshape(jsb["truth_A"], (9, 9)), c172p.truth()[0])
+    # No truth without a linearisation, nor for a field plant (its truth is latent).
+    assert "truth_A" not in plant_info(make_plant({"aircraft": "c172p", "compute_truth": False}))
+    assert "truth_A" not in plant_info(make_plant(dict(LATENT, field_shape=[4, 5])))
+
+
+# -- JSBSim disturbances ----------------------------------------------------------------------
+
+def _fly_still(plant, steps: int = 20, seed: int = 1) -> np.ndarray:
+    return np.array([plant.reset(seed)] + [plant.step(np.zeros(len(plant.control_names))) for _ in range(steps)])
+
+
+def test_a_steady_wind_sets_jsbsim_after_a_calm_trim(c172p):
+    wind = {"wind.north_mps": 5.0, "wind.east_mps": -2.0, "wind.down_mps": 0.5}
+    windy = make_plant({"aircraft": "c172p", "design_rate_hz": 10.0, **wind}, seed=5)
+    for key, prop in (("north", "atmosphere/wind-north-fps"), ("east", "atmosphere/wind-east-fps"),
+                      ("down", "atmosphere/wind-down-fps")):
+        assert windy.fdm[prop] == pytest.approx(wind[f"wind.{key}_mps"] / M_PER_FT, rel=1e-12)
+    # Trimmed (and its truth linearised) in calm air: the same trim and truth as without wind.
+    calm = make_plant({"aircraft": "c172p", "design_rate_hz": 10.0, "wind.north_mps": 0.0}, seed=5)
+    assert calm.fdm["atmosphere/wind-north-fps"] == pytest.approx(0.0, abs=1e-9)  # JSBSim's IC leaves ~1e-14
+    np.testing.assert_array_equal(windy.x_trim, calm.x_trim)
+    np.testing.assert_array_equal(windy.trim_commands, calm.trim_commands)
+    np.testing.assert_allclose(windy.truth()[0], c172p.truth()[0], rtol=1e-9, atol=1e-12)
+    # Heading north, a 5 m/s wind towards the north is a tailwind: the airspeed drops by it at once.
+    X, Xc = _fly_still(windy, 1), _fly_still(calm, 1)
+    assert X[1, 0] - Xc[1, 0] == pytest.approx(-5.0, abs=0.3)
+
+
+def test_severe_turbulence_moves_the_aircraft_calm_air_does_not_and_a_reset_repeats_it():
+    cfg = {"aircraft": "c172p", "compute_truth": False}
+    calm = _fly_still(make_plant(cfg))
+    rough = make_plant(dict(cfg, **{"turbulence.type": "milspec", "turbulence.severity": 6}))
+    X = _fly_still(rough)
+    np.testing.assert_array_equal(X[0], calm[0])  # the same calm trim
+    assert np.abs(X - calm)[:, 1].max() > 0.005  # alpha [rad]: gusts of several m/s at 55 m/s
+    assert np.abs(calm - calm[0]).max(axis=0)[1] < 1e-3  # calm air holds the trim
+    np.testing.assert_array_equal(_fly_still(rough), X)  # seeded: the reset flies it again
 
 
 # -- the step-wise initial flight ------------------------------------------------------------
