@@ -5,21 +5,26 @@ The map, one layer per line from the top; a module imports only from the layers 
 
 - ``cli/``             ``input-design``: demo, experiment, identify / plan / export / replay / report
 - ``reports/``         figures and summaries of experiments (``experiments``, ``cylinder``) and of a bag (``bag/``)
-- ``experiments/``     the paper's batch comparisons: ``scenarios``, ``cylinder`` (the wake), ``cluster`` (Dask)
+- ``experiments/``     the paper's batch comparisons: ``scenarios``, ``cylinder`` (the wake), ``cluster`` (Dask);
+                       ``flight_test`` (a supervised lockstep flight in one process, the graph's rules)
 - ``nodes/``           thin rclpy adapters: sim_bridge, identifier, planner, recorder, replay; ``demo_graph``
 - ``bag/``             rosbag2 bags on MCAP, written and read without rosbag2; ``samples``: a bag into a session
 - ``config``           params files -> typed settings, validated against the table
 - ``loop/``            ``session`` (one for every path), ``epochs`` (Algorithm 1, batch), ``streaming``
-                       (Algorithm 1, one command per sample), ``command_gate`` (a vehicle's side)
+                       (Algorithm 1, one command per sample), ``supervisor`` (flight test: aborts, re-arm,
+                       stop rules, fades, additive excitation) with ``envelope`` (measured-state limits) and
+                       ``stop_rules``; ``command_gate`` and ``vehicle`` (a vehicle's side)
 - ``design/``          the plan: ``problem``, ``planner`` (entry point), ``ccp``, ``trace_inverse_ipm``,
-                       ``solvers``, ``baselines``, ``slew`` (the slew rule), ``bounds``, ``validity``, ``status``
+                       ``solvers``, ``baselines``, ``slew`` (the slew rule), ``bounds``, ``validity``, ``status``,
+                       ``feedback`` (a plan as a perturbation on top of the vehicle's controller)
 - ``identification/``  least squares, online statistics, scaling, DMDc, streaming DMDc, the pairing rule, data files
   ``plants/``          JSBSim aircraft, linear and field plants, the two-mass example, the cylinder wake; factory
 - ``parameters``       the one table of parameters and defaults (and where the shipped params files are)
 
 Data flow: a plant's stamped states and applied inputs -> the pairing rule -> one
-``IdentificationSession`` (scaling, statistics, fit) -> the planner -> commands through the
-slew rule -> the vehicle's command gate -> the plant; every message -> a bag -> the same session
+``IdentificationSession`` (scaling, statistics, fit) -> the planner, supervised (envelope,
+aborts, stop rules) -> commands through the slew rule -> the vehicle's command gate (its own
+envelope; in additive mode the sum with its controller) -> the plant; every message -> a bag -> the same session
 offline.  Everything below ``nodes/`` imports no ROS (``bag/`` only inside the functions that
 decode messages).
 """

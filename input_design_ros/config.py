@@ -19,9 +19,13 @@ from typing import Any
 import numpy as np
 import yaml
 
+from input_design_ros.design.feedback import Feedback
 from input_design_ros.design.planner import METHODS, PlanSettings
 from input_design_ros.design.slew import delta_max_from_frequency
+from input_design_ros.loop.envelope import FlightEnvelope
 from input_design_ros.loop.session import SessionSettings
+from input_design_ros.loop.stop_rules import StopTargets, entry_mask
+from input_design_ros.loop.supervisor import FlightSettings
 
 from .parameters import (
     BOOL,
@@ -325,5 +329,68 @@ def session_settings(params: Mapping[str, Any], info: Mapping[str, Any] | None =
             max_kept=_get(p, "max_kept_samples"), model=_get(p, "model"),
             dmdc_energy=_get(p, "dmdc.energy"), dmdc_max_rank=_get(p, "dmdc.max_rank"),
             dmdc_grow_tol=_get(p, "dmdc.grow_tol"), quadratic_stats=_get(p, "validity_model") != "off")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def flight_envelope(params: Mapping[str, Any], state_names: Sequence[str], x_trim=None) -> FlightEnvelope | None:
+    """The measured-state envelope (``envelope.*``) in absolute data units, or None when no limit
+    is set; the planner and the vehicle build theirs from the same keys."""
+    n = len(state_names)
+    lo = _vector(params, "envelope.x_min", n, allow_inf=True)
+    hi = _vector(params, "envelope.x_max", n, allow_inf=True)
+    rate = _vector(params, "envelope.rate_max", n, allow_inf=True)
+    trim = _vector(params, "x_trim", n) if x_trim is None else np.asarray(x_trim, float)
+    if _get(params, "envelope.bounds") == "relative_to_trim" and (lo is not None or hi is not None):
+        if trim is None:
+            raise ConfigError("envelope.bounds: relative_to_trim needs x_trim (from the file or the vehicle)")
+        lo = None if lo is None else trim + lo
+        hi = None if hi is None else trim + hi
+    try:
+        return FlightEnvelope.build(state_names, lo, hi, rate, x_trim=trim, band=_get(params, "envelope.rearm_band"))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def flight_settings(params: Mapping[str, Any], session: SessionSettings,
+                    info: Mapping[str, Any] | None = None) -> FlightSettings:
+    """Validated :class:`~input_design_ros.loop.supervisor.FlightSettings` for a session's signals:
+    the envelope, aborts, stop rule and excitation mode; the additive mode's controller gain
+    from ``feedback_gain`` or the vehicle's plant_info (``feedback_gain``, ``feedback_x_ref``,
+    ``feedback_u_ref``), the truth from plant_info's ``truth_A``/``truth_B`` where it has one."""
+    info = info or {}
+    n, m = session.n, session.m
+    excitation = _get(params, "excitation")
+    feedback = None
+    gain = params.get("feedback_gain")
+    if gain is None:
+        gain = info.get("feedback_gain")
+    if gain is not None:
+        x_ref = info.get("feedback_x_ref", session.x_trim if session.x_trim is not None else np.zeros(n))
+        u_ref = info.get("feedback_u_ref", session.u_trim if session.u_trim is not None else np.zeros(m))
+        if params.get("feedback_gain") is not None:  # a configured gain acts about the configured trim
+            x_ref = session.x_trim if session.x_trim is not None else np.zeros(n)
+            u_ref = session.u_trim if session.u_trim is not None else np.zeros(m)
+        try:
+            feedback = Feedback.build(np.asarray(gain, float).ravel(), x_ref, u_ref)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    truth = None
+    if info.get("truth_A") is not None and info.get("truth_B") is not None:
+        try:
+            truth = (np.asarray(info["truth_A"], float).reshape(n, n), np.asarray(info["truth_B"], float).reshape(n, m))
+        except ValueError:
+            truth = None  # the vehicle's truth is of other signals than the ones identified
+    try:
+        mask = entry_mask(_get(params, "stop.entries"), session.state_names, session.control_names)
+        targets = StopTargets(_get(params, "stop.trace_gamma"), _get(params, "stop.rel_std"), mask,
+                              _get(params, "stop.time_s"))
+        return FlightSettings(
+            excitation=excitation, envelope=flight_envelope(params, session.state_names, session.x_trim),
+            rearm_s=_get(params, "envelope.rearm_s"), predict_steps=_get(params, "envelope.predict_steps"),
+            beta=_get(params, "beta"), residual_sigmas=_get(params, "abort.residual_sigmas"),
+            residual_samples=_get(params, "abort.residual_samples"), failed_epochs=_get(params, "abort.failed_epochs"),
+            fade_s=_get(params, "fade_s"), targets=targets, feedback=feedback, truth=truth,
+            additive_share=_get(params, "additive_share"))
     except ValueError as exc:
         raise ConfigError(str(exc)) from None

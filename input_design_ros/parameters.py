@@ -168,6 +168,49 @@ PARAMETERS: tuple[Param, ...] = (
     _p("enabled", BOOL, True, "excite at start (service planner/enable switches it)", (PLANNER,), read_only=False),
     _p("max_hold_s", DOUBLE, 0.0, "hold a safe input at most this long for a late plan, then release to "
        "the vehicle's controller (0: one epoch) [s]", (PLANNER,), minimum=0.0),
+    # -- flying it over a vehicle (docs/flight-test.md): the envelope, the modes, aborts and stops
+    _p("excitation", STRING, "replace", "replace: the planner's command is the vehicle's input (the paper's open "
+       "loop); additive: the vehicle's own controller keeps flying and adds the planner's perturbation to its "
+       "output, the limits applying to the sum", _LIMITS, choices=("replace", "additive")),
+    _p("feedback_gain", DOUBLES, None, "additive: the vehicle controller's gain K (m x n, row-major), "
+       "u = u_trim - K (x - x_trim) in data units (default: the vehicle's plant_info feedback_gain)",
+       (PLANNER, EXPERIMENT)),
+    _p("additive_share", DOUBLE, 0.5, "additive: the plan's total inputs stay within this share of the box "
+       "about its centre; the rest of the authority is left to the vehicle's controller", (PLANNER, EXPERIMENT),
+       minimum=0.01, maximum=1.0),
+    _p("envelope.x_min", DOUBLES, None, "measured-state envelope, lower limit per state, data units "
+       "(.inf = none; unset = no envelope)", _LIMITS),
+    _p("envelope.x_max", DOUBLES, None, "measured-state envelope, upper limit per state, data units "
+       "(.inf = none)", _LIMITS),
+    _p("envelope.bounds", STRING, "relative_to_trim", "envelope.x_min/x_max absolute, or relative_to_trim "
+       "(x_trim added)", _LIMITS, choices=("absolute", "relative_to_trim")),
+    _p("envelope.rate_max", DOUBLES, None, "largest |rate of change| per state between two samples, data units "
+       "per second (.inf = none)", _LIMITS),
+    _p("envelope.rearm_band", DOUBLE, 0.8, "re-arm only inside this share of each envelope limit (about trim "
+       "or the limits' centre): the hysteresis band", _LIMITS, minimum=0.0, maximum=1.0),
+    _p("envelope.rearm_s", DOUBLE, 2.0, "an automatic abort re-arms after the states stayed inside the band "
+       "this long (0: only the operator re-arms) [s]", _LIMITS, minimum=0.0),
+    _p("envelope.predict_steps", INTEGER, 10, "before each command, the model's prediction of this many next "
+       "states (plus beta x their std) must stay inside the envelope, else the rest of the plan shrinks toward "
+       "the hold plan or excitation aborts (0: off)", (PLANNER, EXPERIMENT), minimum=0, maximum=100_000),
+    _p("abort.residual_sigmas", DOUBLE, 0.0, "abort when a state's one-step residual exceeds this many "
+       "sigma for abort.residual_samples samples in a row (0: off)", (PLANNER, EXPERIMENT), minimum=0.0),
+    _p("abort.residual_samples", INTEGER, 5, "samples in a row for the residual abort", (PLANNER, EXPERIMENT),
+       minimum=1),
+    _p("abort.failed_epochs", INTEGER, 3, "abort after this many epochs in a row whose plan failed or came late "
+       "(0: off)", (PLANNER, EXPERIMENT), minimum=0),
+    _p("pilot.threshold", DOUBLE, 0.05, "pilot input above this share of full stick on any control aborts "
+       "and hands back (input_design/pilot)", (PLANNER,), minimum=0.0, maximum=1.0),
+    _p("fade_s", DOUBLE, 0.0, "the excitation's amplitude ramps in over this long after arming and out before "
+       "a stop (aborts are immediate) [s]", (PLANNER, EXPERIMENT), minimum=0.0),
+    _p("stop.trace_gamma", DOUBLE, 0.0, "stop exciting once tr Gamma (normalised) is at or below this (0: off)",
+       (PLANNER, EXPERIMENT), minimum=0.0),
+    _p("stop.rel_std", DOUBLE, 0.0, "stop exciting once every stop.entries entry's standard deviation is at or "
+       "below this share of its magnitude (0: off)", (PLANNER, EXPERIMENT), minimum=0.0),
+    _p("stop.entries", STRINGS, [], "the entries stop.rel_std watches: A[state,state] or B[state,control], "
+       "* for all (e.g. B[*,elevator]); empty: every entry of B", (PLANNER, EXPERIMENT)),
+    _p("stop.time_s", DOUBLE, 0.0, "stop exciting after this much flight time (0: off) [s]", (PLANNER, EXPERIMENT),
+       minimum=0.0),
     # -- the simulator bridge
     _p("plant.kind", STRING, "jsbsim", "plant the bridge owns: jsbsim, linear, example, cylinder",
        (BRIDGE, EXPERIMENT), choices=("jsbsim", "linear", "example", "cylinder")),

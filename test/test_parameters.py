@@ -27,7 +27,7 @@ PLAN_FIELDS = {
     "x_envelope": ("x_envelope", None), "u_amplitude": ("u_amplitude", None), "deadline_s": ("deadline_s", None),
     "sdp_solver": ("sdp_solver", None), "validity_model": ("validity_model", None),
     "validity_amplitudes": ("validity_amplitudes", tuple), "validity_buildup": ("validity_buildup", None),
-    "validity_significance": ("validity_significance", None),
+    "validity_significance": ("validity_significance", None), "feedback_gain": ("feedback_gain", None),
 }
 SESSION_FIELDS = {
     "x_trim": ("x_trim", None), "u_trim": ("u_trim", None), "offset": ("scaling.offset", None),
@@ -35,7 +35,8 @@ SESSION_FIELDS = {
     "model": ("model", None), "dmdc_energy": ("dmdc.energy", None), "dmdc_max_rank": ("dmdc.max_rank", None),
     "dmdc_grow_tol": ("dmdc.grow_tol", None), "quadratic_stats": ("validity_model", lambda v: v != "off"),
 }
-GATE_FIELDS = {"watchdog_s": ("watchdog_s", None), "max_future_s": ("max_future_s", None)}
+GATE_FIELDS = {"watchdog_s": ("watchdog_s", None), "max_future_s": ("max_future_s", None),
+               "additive": ("excitation", lambda v: v == "additive")}
 GATE_STATE = {"counts"}  # not a setting: the gate's counters
 
 

@@ -92,6 +92,9 @@ class PlanSettings:
     validity_amplitudes: tuple[float, ...] = AMPLITUDES
     validity_buildup: float = default("validity_buildup")
     validity_significance: float = default("validity_significance")
+    # Additive excitation: the vehicle's controller gain K (m, n) on state deviations, data units.
+    # The predicted states' spread (the beta-sigma margins) then grows by A - B K, not by A.
+    feedback_gain: np.ndarray | None = None
 
     def input_box(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.u_min, float), np.asarray(self.u_max, float)
@@ -155,6 +158,8 @@ def build_problem(fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling, x0
         trim_return=tuple(idx), trim_return_tol=tol / sx[idx] if idx else None,
         x_target=scaling.x(x_trim), terminal_input_hold=settings.terminal_input_hold,
         u_target=None if settings.u_trim is None else scaling.u(np.asarray(settings.u_trim, float)),
+        feedback_gain=None if settings.feedback_gain is None
+        else np.asarray(settings.feedback_gain, float) * sx[None, :] / su[:, None],
     )
     # Noise-free data give sigma2 = 0: tr Gamma is then 0 for every plan, but its minimiser
     # (which scales linearly with sigma2) is still the informative plan, so design on a floor.

@@ -44,6 +44,9 @@ class DesignSpec:
     x_target: np.ndarray | None = None
     terminal_input_hold: bool = False
     u_target: np.ndarray | None = None  # the trim input (planner coordinates), for quiet plans
+    # Additive excitation: the vehicle's gain K (m, n) in planner coordinates; the state margins
+    # then propagate through A - B K (design/feedback.py), the plan itself stays in total inputs.
+    feedback_gain: np.ndarray | None = None
 
 
 @dataclass
@@ -172,11 +175,13 @@ class DesignProblem:
         return Phi, G
 
     def state_sigma(self) -> np.ndarray:
-        """(H+1, n) standard deviation of the predicted states, Sigma_{t+1} = A S A^T + s2 I."""
+        """(H+1, n) standard deviation of the predicted states, Sigma_{t+1} = A S A^T + s2 I; under
+        the vehicle's feedback (``feedback_gain`` K) by A - B K: a disturbance is fed back."""
+        A = self.A if self.spec.feedback_gain is None else self.A - self.B @ np.asarray(self.spec.feedback_gain)
         S = np.zeros((self.n, self.n))
         out = np.zeros((self.H + 1, self.n))
         for t in range(self.H):
-            S = self.A @ S @ self.A.T + self.sigma2 * np.eye(self.n)
+            S = A @ S @ A.T + self.sigma2 * np.eye(self.n)
             out[t + 1] = np.sqrt(np.clip(np.diag(S), 0.0, None))
         return out
 

@@ -13,6 +13,8 @@ so it is tested on its own and a real vehicle's adapter can use it too):
 - Every applied command is checked against the box and the slew limit from the previously
   applied input; one outside is counted (``outside_limits``: the figure a demo must keep at 0)
   and limited before it reaches the plant.
+- With ``additive``, a command is a perturbation the vehicle adds to its own controller's
+  output; the box and slew limit then apply to the sum (:meth:`CommandGate.limit_sum`).
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class CommandGate:
     dt: float
     watchdog_s: float = default("watchdog_s")
     max_future_s: float = default("max_future_s")
+    additive: bool = False  # commands are perturbations added to the vehicle's controller (limit_sum)
     counts: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -66,7 +69,7 @@ class CommandGate:
         self._index = {name: j for j, name in enumerate(self.control_names)}
         self.watchdog_ns = int(round((self.watchdog_s or WATCHDOG_SAMPLES * self.dt) * 1e9))
         for key in ("received", "releases", "applied", "outside_limits", "watchdog_takeovers",
-                    "samples_commanded", "samples_stabiliser", *REJECTIONS):
+                    "samples_commanded", "samples_stabiliser", "limited_sums", *REJECTIONS):
             self.counts.setdefault(key, 0)
         self._newest: _Command | None = None
         self._commanding = False
@@ -127,11 +130,22 @@ class CommandGate:
         self._commanding = True
         self.counts["samples_commanded"] += 1
         u = newest.u
+        if self.additive:  # a perturbation: the limits apply to the sum (limit_sum)
+            self.counts["applied"] += 1
+            return u.copy(), COMMANDED
         if not slew.within(u, u_prev, self.lo, self.hi, self.delta):
             self.counts["outside_limits"] += 1
             u = slew.limit(u, u_prev, self.lo, self.hi, self.delta)
         self.counts["applied"] += 1
         return u.copy(), COMMANDED
+
+    def limit_sum(self, u: np.ndarray, u_prev: np.ndarray | None) -> np.ndarray:
+        """Additive mode: the controller's output plus the perturbation, u (m,), kept in the box and
+        slew limit from u_prev (m,); a sum that had to be limited is counted (``limited_sums``)."""
+        if slew.within(u, u_prev, self.lo, self.hi, self.delta):
+            return np.asarray(u, float)
+        self.counts["limited_sums"] += 1
+        return slew.limit(u, u_prev, self.lo, self.hi, self.delta)
 
     def _reject(self, reason: str, text: str) -> str:
         self.counts[reason] += 1

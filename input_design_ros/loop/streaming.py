@@ -103,6 +103,8 @@ class StreamedEpoch:
     late_samples: int = 0
     feasible: bool = True
     plan: Plan | None = field(default=None, repr=False)
+    time_to_target_s: float = float("nan")  # set by the flight supervisor, when it runs one
+    truth_rmse: float = float("nan")
 
     def to_dict(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k != "plan"}
@@ -122,13 +124,21 @@ class EpochStreamer:
 
     def __init__(self, session: IdentificationSession, settings: PlanSettings, method: str,
                  submit: Callable[[SolveRequest], None], lockstep: bool = False, max_hold_s: float = 0.0,
-                 enabled: bool = True):
+                 enabled: bool = True, check_against_applied: bool = True):
         self.session = session
         self.settings = epoch_settings(settings, lockstep)
         self.method = method
         self.submit = submit
         self.lockstep = lockstep
         self.enabled = enabled
+        # Additive excitation: the applied input is the controller's plus the perturbation, so a
+        # planned input is checked against the one planned before it, not against the applied.
+        self.check_against_applied = check_against_applied
+        # Where a plan leaves the vehicle, from the measured state at its start: the model rolled
+        # with the plan's inputs (replace), or the closed loop that tracks the plan (additive: the
+        # flight supervisor sets it).  (x (n,), plan) -> x at the plan's end (n,), data units.
+        self.predict_end: Callable[[np.ndarray, Plan], np.ndarray] = \
+            lambda x, plan: self.session.predict(x, plan.u)[-1]
         self.H = settings.horizon_steps
         self.dt_ns = int(round(settings.dt * 1e9))
         self.max_hold_samples = max(1, int(round((max_hold_s or self.H * settings.dt) / settings.dt)))
@@ -167,6 +177,15 @@ class EpochStreamer:
         if self._active is not None or self._pending is not None or self._ready is not None:
             self.counts["abandoned"] += 1
         self._clear()
+
+    def position(self, stamp_ns: int) -> tuple[Plan, int] | None:
+        """The flying plan and the index of the sample stamped ``stamp_ns`` in it (None between
+        plans or past its end)."""
+        if self._active is None:
+            return None
+        record, start = self._active
+        idx = self._index(stamp_ns, start)
+        return (record.plan, idx) if 0 <= idx < self.H else None
 
     # -- the stream ----------------------------------------------------------------------------
     def on_settled(self, st: Settled) -> Reply:
@@ -249,7 +268,7 @@ class EpochStreamer:
         self._active = (record, st.stamp_ns)
         # Plan e+1 from the state predicted at its start, on the statistics as of now.
         try:
-            x_end = self.session.predict(st.x, plan.u)[-1]
+            x_end = self.predict_end(st.x, plan)
             self._launch(record.epoch + 1, st.stamp_ns + self.H * self.dt_ns, x_end, plan.u[-1], plan.u,
                          st.stamp_ns)
         except DataError as exc:  # the data became degenerate: fly this plan, then re-arm
@@ -266,7 +285,8 @@ class EpochStreamer:
         self.submit(request)
 
     def _command(self, st: Settled, u: np.ndarray, note: str) -> Reply:
-        ref = st.u_prev if st.u_prev is not None else self._last_sent
+        ref = st.u_prev if st.u_prev is not None and self.check_against_applied else self._last_sent
+        ref = st.u_prev if ref is None else ref
         if not slew.within(u, ref, self.lo, self.hi, self.delta):
             self.counts["limited"] += 1
             u = slew.limit(u, ref, self.lo, self.hi, self.delta)

@@ -37,6 +37,8 @@ UNCERTAINTY = "input_design/uncertainty"
 PLAN = "input_design/plan"
 PREDICTED = "input_design/predicted"
 EPOCH = "input_design/epoch"
+ABORT = "input_design/abort"  # every abort or stop of the excitation, YAML (reason, stamp, state, value, limit)
+PILOT = "input_design/pilot"  # pilot inputs, share of full stick (-1..1) by control name
 DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
 
@@ -48,6 +50,9 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=
 # the recorder, a restarted planner - get it at once.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Events a late joiner must still see all of (the aborts of a flight): latched, and deep.
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Viewers only: reliable publishers serve both reliable and best-effort subscribers.
 VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)

@@ -13,6 +13,11 @@ parameter) and flies it at its design rate:
   :class:`~input_design_ros.loop.command_gate.CommandGate` (validation, zero-order hold, watchdog,
   limits, counters); its stabiliser (the experiments' LQR) flies the initial excited segment,
   holds the aircraft whenever nobody commands, and takes over when commands stop;
+- ``excitation: additive``: the stabiliser keeps flying and each command is a perturbation
+  added to its output, the limits applying to the sum (the stabiliser's gain goes out in the
+  plant_info as ``feedback_gain``, for the planner); the bridge keeps its own measured-state
+  envelope (``envelope.*``) as a vehicle would, flying the stabiliser alone while outside it
+  (:class:`~input_design_ros.loop.vehicle.VehicleSide`);
 - ``mode: real_time`` paces samples by a steady clock (``real_time_factor`` sim seconds per wall
   second, stamps from the ROS clock at start); ``mode: lockstep`` starts sim time at 0 and
   advances a sample only once the commander has answered it (or ``lockstep_timeout_s``
@@ -36,8 +41,9 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from threadpoolctl import threadpool_limits
 
-from input_design_ros.config import command_limits, with_plant_info
+from input_design_ros.config import command_limits, flight_envelope, with_plant_info
 from input_design_ros.loop import command_gate as cg
+from input_design_ros.loop.vehicle import VehicleSide
 from input_design_ros.parameters import BRIDGE
 from input_design_ros.plants.factory import InitialFlight, make_plant, make_stabilizer, plant_info
 
@@ -62,10 +68,21 @@ class SimBridge(Node):
         self.dt_ns = int(round(self.dt * 1e9))
         lo, hi, delta = command_limits(limits, self.plant.control_names, self.dt)
         self.limits = (lo, hi, delta)
+        additive = p["excitation"] == "additive"
         self.gate = cg.CommandGate(self.plant.control_names, lo, hi, delta, self.dt, watchdog_s=p["watchdog_s"],
-                                   max_future_s=p["max_future_s"])
+                                   max_future_s=p["max_future_s"], additive=additive)
+        stabilizer = make_stabilizer(self.plant)
         self.flight = InitialFlight(self.plant, p["initial_flight.seconds"], p["initial_flight.excitation"],
-                                    p["seed"], make_stabilizer(self.plant))
+                                    p["seed"], stabilizer)
+        if self.field_shape_of(self.plant) is None:
+            # The controller a planner exciting on top of it must know: u = -K (x - x_ref).
+            self.info.update(feedback_gain=[float(v) for v in np.ravel(stabilizer.K)],
+                             feedback_x_ref=[float(v) for v in np.ravel(stabilizer.x_ref)],
+                             feedback_u_ref=[0.0] * len(self.plant.control_names))
+            envelope = flight_envelope(limits, self.plant.state_names, np.asarray(self.plant.x_trim, float))
+        else:
+            envelope = None
+        self.vehicle = VehicleSide(self.gate, self.flight.command, envelope, self.dt)
         self.lockstep = p["mode"] == "lockstep"
         self._lock = threading.Lock()
         self._reply = threading.Condition(self._lock)
@@ -79,6 +96,7 @@ class SimBridge(Node):
         self._start_ns = 0  # sim time starts at 0 in lockstep; real time stamps from the ROS clock
         self._wall0: float | None = None
         self._wall_end: float | None = None
+        self._closed = False
 
         self.field_shape = getattr(self.plant, "field_shape", None)
         if self.field_shape is not None:
@@ -128,7 +146,7 @@ class SimBridge(Node):
             with self._lock:
                 self._start_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
             x = self.flight.x0
-            u_prev = None
+            u_prev = x_prev = None
             self._publish_sample(x)
             self._wall0 = due = time.monotonic()
             steps = int(round(self.params["duration_s"] / self.dt)) if self.params["duration_s"] > 0 else None
@@ -148,9 +166,8 @@ class SimBridge(Node):
                         self.overruns += 1
                         due = time.monotonic()
                 with self._lock:
-                    u, _ = self.gate.select(stamp, u_prev)
-                if u is None:
-                    u = self.flight.command(self.k, x)
+                    u, _ = self.vehicle.input_for(self.k, stamp, x, x_prev, u_prev)
+                x_prev = x
                 x = self.plant.step(u)
                 u_prev = np.asarray(self.plant.last_u, float)
                 self.pub_applied.publish(M.joint_state(stamp, self.plant.control_names, u_prev))
@@ -162,12 +179,30 @@ class SimBridge(Node):
             self.get_logger().error(f"the simulation stopped: {type(exc).__name__}: {exc}")
             self.exit_status = 1
         finally:
-            self._publish_diagnostics()
-            for pub in (self.pub_state, self.pub_applied, self.pub_diag):
-                pub.wait_for_all_acked(Duration(seconds=5.0))  # the last sample reaches everyone
+            self._last_words()
             if not self._stop.is_set():
                 self.get_logger().info(f"flew {self.k * self.dt:.1f} s; stopping")
                 self.finished.set()
+
+    def _last_words(self) -> None:
+        """The final figures, and the last sample acknowledged by everyone.  A node stopped
+        meanwhile (Ctrl-C: the context is going down) has nobody left to tell: said, not raised."""
+        if self._stop.is_set() and self._closed:
+            return
+        # One budget for all three: a killed subscriber stays matched (and never acks) until its
+        # lease runs out, and a node being stopped must not wait on it.
+        end = time.monotonic() + (0.5 if self._stop.is_set() else 5.0)
+        try:
+            self._publish_diagnostics()
+            for pub in (self.pub_state, self.pub_applied, self.pub_diag):
+                pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
+        except Exception as exc:  # rclpy's InvalidHandle / RCLError once the node is destroyed
+            if not self._stop.is_set():
+                self.get_logger().warning(f"the last sample may not have reached every subscriber: {exc}")
+
+    @staticmethod
+    def field_shape_of(plant):
+        return getattr(plant, "field_shape", None)
 
     def _publish_sample(self, x: np.ndarray) -> None:
         stamp = self._start_ns + self.k * self.dt_ns
@@ -225,7 +260,7 @@ class SimBridge(Node):
                   "commands_rejected": sum(counts[r] for r in cg.REJECTIONS), "overruns": self.overruns,
                   "lockstep_timeouts": self.lockstep_timeouts, "wall_time_s": self._wall_s(),
                   "real_time_factor": sim_s / max(self._wall_s(), 1e-9),
-                  "initial_flight_s": self.flight.steps * self.dt, **counts}
+                  "initial_flight_s": self.flight.steps * self.dt, **counts, **self.vehicle.counts}
         level = M.WARN if counts["outside_limits"] or self.exit_status else M.OK
         message = "initial flight" if k < self.flight.steps else "flying"
         stamp = self._start_ns + k * self.dt_ns
@@ -241,7 +276,8 @@ class SimBridge(Node):
         self._stop.set()
         with self._reply:
             self._reply.notify_all()
-        self._thread.join(timeout=5.0)
+        self._thread.join(timeout=10.0)
+        self._closed = True
 
 
 def main(args=None) -> int:

@@ -1,0 +1,124 @@
+"""loop/supervisor.py through the batch flight loop (experiments/flight_test.py), which runs the
+planner node's and the bridge's rules sample by sample: aborts, re-arm, operator and pilot,
+stop rules, fades and additive excitation (issue 20)."""
+
+import numpy as np
+import pytest
+
+from input_design_ros.config import load_params
+from input_design_ros.experiments.flight_test import fly_supervised
+from input_design_ros.loop import supervisor as S
+from input_design_ros.parameters import shipped_config
+
+INF = np.inf
+
+
+@pytest.fixture(scope="module")
+def example():
+    return load_params(shipped_config("example.yaml"), node="planner")
+
+
+@pytest.fixture(scope="module")
+def unstable():
+    return load_params(shipped_config("unstable.yaml"), node="planner")
+
+
+def outside(flight, lo, hi):
+    X = flight.X[:, :-1].T
+    return np.any((X < lo) | (X > hi), axis=1)
+
+
+LIM = 0.25  # the two-mass example's x1 [m]: its excited flight swings to about twice this
+
+
+@pytest.mark.slow
+def test_a_measured_breach_releases_in_the_same_sample_and_rearms_after_the_band(example):
+    lo, hi = np.array([-LIM, -INF, -INF, -INF]), np.array([LIM, INF, INF, INF])
+    p = dict(example, **{"envelope.x_min": lo.tolist(), "envelope.x_max": hi.tolist(), "envelope.predict_steps": 0,
+                         "envelope.rearm_s": 1.0})
+    f = fly_supervised(p, 30.0)
+    out = outside(f, lo, hi)
+    assert out.sum() == f.breach_samples > 0
+    assert f.figures["envelope_aborts"] >= 1 and f.figures["abort_latency_samples_max"] == 0
+    assert not np.any(f.excited & out)  # no planner input flew a sample whose state was outside
+    assert f.excited_outside_envelope == 0 and f.figures["excitation_outside_envelope"] == 0
+    assert f.gate["outside_limits"] == 0 and f.applied_outside_limits == 0
+    event = next(e for e in f.events if e["reason"] == S.ENVELOPE)
+    assert event["state"] == "x1" and abs(event["value"]) > abs(event["limit"]) == pytest.approx(LIM)
+    assert f.figures["rearms"] >= 1
+    # each re-arm came only after rearm_s (10 samples) inside the band (0.8 x the limit)
+    k_abort = int(round(event["t_s"] / 0.1))
+    next_excited = k_abort + int(np.argmax(f.excited[k_abort:]))
+    assert next_excited - k_abort >= 10
+    assert np.all(np.abs(f.X[0, next_excited - 10:next_excited]) <= 0.8 * LIM + 1e-12)
+
+
+@pytest.mark.slow
+def test_the_predictive_check_shrinks_or_aborts_before_the_state_leaves(example):
+    lo, hi = np.array([-LIM, -INF, -INF, -INF]), np.array([LIM, INF, INF, INF])
+    p = dict(example, **{"envelope.x_min": lo.tolist(), "envelope.x_max": hi.tolist(), "envelope.rearm_s": 1.0})
+    with_prediction = fly_supervised(p, 30.0)
+    without = fly_supervised(dict(p, **{"envelope.predict_steps": 0}), 30.0)
+    f = with_prediction.figures
+    assert f["predicted_shrinks"] + f["aborts_predicted_envelope"] > 0
+    assert with_prediction.breach_samples < 0.1 * without.breach_samples
+    assert with_prediction.excited.sum() > 2 * without.excited.sum()  # fewer aborts: more excitation
+
+
+def test_operator_abort_holds_until_enabled_and_pilot_input_hands_back(example):
+    def operator(k, sup):
+        if k == 120:
+            sup.abort(k * 100_000_000)
+        if k == 160:
+            sup.enable(True, k * 100_000_000)
+        if k == 220:
+            sup.on_pilot(k * 100_000_000, ["f1", "f2"], [0.0, -0.3], 0.05)
+
+    f = fly_supervised(example, 30.0, operator=operator)
+    assert [e["reason"] for e in f.events] == [S.OPERATOR, S.PILOT]
+    assert f.excited[100:120].all() and not f.excited[120:160].any() and f.excited[161:220].any()
+    assert not f.excited[220:].any()
+    assert f.figures["stopped_by"] == S.BY_OPERATOR and f.figures["excitation"] == S.ABORTED
+    assert f.events[1]["state"] == "f2" and f.events[1]["value"] == -0.3
+
+
+def test_stop_rule_stops_at_the_target_and_fades_out(example):
+    p = dict(example, **{"stop.trace_gamma": 4e-5, "fade_s": 1.0})
+    f = fly_supervised(p, 30.0)
+    fig = f.figures
+    assert fig["stopped_by"] == S.BY_TARGET and fig["stop_reason"] == "trace_gamma"
+    k_met = int(round(fig["target_met_s"] / 0.1))
+    assert f.excited[k_met - 1] and not f.excited[k_met + 10:].any()
+    assert fig["time_to_target_s"] == 0.0
+    assert f.applied_outside_limits == 0  # the fade-out within the box and slew limit the whole way
+
+
+def test_the_fade_in_starts_from_the_input_the_vehicle_flew(example):
+    f = fly_supervised(dict(example, fade_s=2.0), 12.0)
+    k0 = int(np.argmax(f.excited))
+    first = f.U[:, k0]
+    assert np.allclose(first, f.U[:, k0 - 1], atol=0.12)  # amplitude 0 at the first excited sample
+    spread = [np.abs(f.U[:, k0 + j] - first).max() for j in (5, 25)]
+    assert spread[0] < spread[1]
+
+
+def test_additive_identifies_the_unstable_plant_inside_the_envelope(unstable):
+    lo, hi = np.array([-4, -0.08, -0.3, -0.15]), np.array([4, 0.08, 0.3, 0.15])
+    p = dict(unstable, **{"envelope.x_min": lo.tolist(), "envelope.x_max": hi.tolist(), "excitation": "additive"})
+    f = fly_supervised(p, 60.0)
+    assert f.breach_samples == 0 and f.events == []
+    assert f.excited.sum() > 300
+    assert f.final_truth_rmse < 0.5 * f.initial_truth_rmse
+    assert f.gate["outside_limits"] == 0 and f.applied_outside_limits == 0
+
+
+def test_failed_plans_abort(example):
+    # a state bound no flight of the swinging two-mass system can meet: every plan is infeasible
+    p = dict(example, x_bounds="relative_to_trim", x_trim=[0, 0, 0, 0], x_min=[-0.001, -9, -9, -9],
+             x_max=[0.001, 9, 9, 9], **{"abort.failed_epochs": 2, "envelope.rearm_s": 0.0})
+    f = fly_supervised(p, 20.0)
+    assert [e["status"] for e in f.epochs] == ["infeasible", "infeasible"]
+    assert [e["reason"] for e in f.events] == [S.FAILED_PLANS]
+    k = int(round(f.events[0]["t_s"] / 0.1))
+    assert not f.excited[k:].any()  # released at the second failed epoch's start, and not re-armed
+    assert f.figures["stopped_by"] == S.BY_ABORT
