@@ -1,8 +1,11 @@
 """The ``main()`` every node shares: init, ``--help``, spin, a clean stop on SIGINT/SIGTERM.
 
-SIGINT and SIGTERM raise ``KeyboardInterrupt`` in the spinning thread; ``close()`` then runs
+SIGINT and SIGTERM raise ``KeyboardInterrupt`` in the spinning thread, once; ``close()`` then runs
 while the context is still up (the recorder closes its bag there, the identifier publishes its
-last model), and the process exits 0.  A config mistake is one line on stderr and exit status 2, never a traceback.
+last model), then the executor and the node are destroyed and the context shut down, and the
+process exits 0.  A second SIGINT/SIGTERM while it stops is ignored, so the stop finishes and
+never prints a traceback (a stop that hangs needs SIGKILL; every ``close()`` is bounded).  A
+config mistake is one line on stderr and exit status 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -35,7 +38,20 @@ def usage(executable: str, node_kind: str, summary: str) -> str:
 
 
 def _interrupt(signum, frame) -> None:
+    _shield()  # the stop that follows is not interrupted again
     raise KeyboardInterrupt
+
+
+def _ignore(signum, frame) -> None:
+    pass
+
+
+def _shield() -> None:
+    """From here on SIGINT and SIGTERM are ignored: the node is stopping.  A Python handler that
+    does nothing, not SIG_IGN: a signal already pending would otherwise surface as CPython's
+    "OSError: Signal 15 ignored due to race condition"."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _ignore)
 
 
 def run(node_kind: str, executable: str, summary: str, factory: Callable, args=None, threads: int = 1,
@@ -52,12 +68,14 @@ def run(node_kind: str, executable: str, summary: str, factory: Callable, args=N
         return 0
     # Our own handlers, not rclpy's: rclpy's would shut the context down before close() runs,
     # and a node's last words (the recorder's summary, the identifier's final model) need it.
-    rclpy.init(args=[executable, *argv], signal_handler_options=SignalHandlerOptions.NO)
+    # Installed before init, so a signal at any moment from here on is a clean stop.
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     node = None
+    executor = None
     status = 0
     try:
+        rclpy.init(args=[executable, *argv], signal_handler_options=SignalHandlerOptions.NO)
         node = factory()
         if events:
             from rclpy.experimental import EventsExecutor
@@ -77,11 +95,17 @@ def run(node_kind: str, executable: str, summary: str, factory: Callable, args=N
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        _shield()
+        # In order: the node's last words (needs the context), no more callbacks, the node's
+        # handles, the context.
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
             status = status or getattr(node, "exit_status", 0)
+        if executor is not None:
+            executor.shutdown(timeout_sec=5.0)
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return status
