@@ -199,7 +199,7 @@ def test_package_xml_is_a_format_3_ament_python_manifest():
 
 
 def test_setup_py_declares_the_cli():
-    assert EXECUTABLES.get("input-design") == "input_design_ros.cli.main:main", EXECUTABLES
+    assert EXECUTABLES.get("input-design") == "input_design_ros.cli.entry:main", EXECUTABLES
     assert "test" not in SETUP_PY["packages"] and PACKAGE in SETUP_PY["packages"]
 
 
