@@ -106,8 +106,7 @@ def fly_supervised(params: Mapping[str, Any], duration_s: float, seed: int = 0,
     queue: list = []
     streamer = EpochStreamer(session, settings, method_param(merged), queue.append, lockstep=True,
                              max_hold_s=float(merged.get("max_hold_s", 0.0)),
-                             enabled=bool(merged.get("enabled", True)),
-                             check_against_applied=flight.excitation == REPLACE)
+                             enabled=bool(merged.get("enabled", True)))
     sup = FlightSupervisor(streamer, flight)
     env = flight.envelope
 

@@ -140,6 +140,10 @@ class FlightSupervisor:
 
     def __init__(self, streamer: EpochStreamer, settings: FlightSettings):
         self.streamer = streamer
+        # The supervisor shapes each command (shrink, fade, the perturbation) and limits what it
+        # sends against the applied input itself; the streamer checks its plan only against what
+        # it planned before (checked against the applied, a shrunk input would clip the plan).
+        streamer.check_against_applied = False
         self.session = streamer.session
         self.settings = settings
         s = self.session.settings

@@ -42,7 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from input_design_ros.config import ConfigError, flight_settings, method_param, plan_settings
 from input_design_ros.design.planner import warm_up
 from input_design_ros.loop.streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
-from input_design_ros.loop.supervisor import ABORTED, REPLACE, FlightSupervisor, closed_loop_settings
+from input_design_ros.loop.supervisor import ABORTED, FlightSupervisor, closed_loop_settings
 from input_design_ros.parameters import PLANNER
 
 from . import messages as M
@@ -66,7 +66,7 @@ class Planner(Node):
         self.pub_cmd = self.create_publisher(JointState, M.COMMANDS, M.STREAM_QOS)
         self.pub_plan = self.create_publisher(JointTrajectory, M.PLAN, M.LATCHED_QOS)
         self.pub_pred = self.create_publisher(JointTrajectory, M.PREDICTED, M.LATCHED_QOS)
-        self.pub_epoch = self.create_publisher(JointState, M.EPOCH, M.VIEW_QOS)
+        self.pub_epoch = self.create_publisher(JointState, M.EPOCH, M.EVENTS_QOS)
         self.pub_diag = self.create_publisher(M.DiagnosticArray, M.DIAGNOSTICS, M.VIEW_QOS)
         self.pub_abort = self.create_publisher(String, M.ABORT, M.EVENTS_QOS)
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner_solve")
@@ -99,8 +99,7 @@ class Planner(Node):
         self.get_logger().info(f"solver warm-up {warm:.2f} s (imports and start-up paid before streaming)")
         lockstep = (self.stream.info or {}).get("mode") == "lockstep"
         self.streamer = EpochStreamer(self.stream.session, settings, self.method, self._submit, lockstep=lockstep,
-                                      max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"],
-                                      check_against_applied=flight.excitation == REPLACE)
+                                      max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"])
         self.supervisor = FlightSupervisor(self.streamer, flight)
         env = flight.envelope
         self.get_logger().info(
