@@ -50,7 +50,8 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=
 # the recorder, a restarted planner - get it at once.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Events a late joiner must still see all of (the aborts of a flight): latched, and deep.
+# Events a late joiner must still see all of (the aborts of a flight, the epochs' figures:
+# the demo's monitor matching a moment after the first epoch must still count it): latched, deep.
 EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Viewers only: reliable publishers serve both reliable and best-effort subscribers.

@@ -41,7 +41,7 @@ class Monitor(Node):
         self._bridge_start_ns: int | None = 0 if lockstep else None  # the bridge's sample 0 on its clock
         self.on_epoch, self.on_status, self.on_abort = on_epoch, on_status, on_abort
         self.create_subscription(DiagnosticArray, M.DIAGNOSTICS, self._diag, M.VIEW_QOS)
-        self.create_subscription(JointState, M.EPOCH, self._epoch, M.VIEW_QOS)
+        self.create_subscription(JointState, M.EPOCH, self._epoch, M.EVENTS_QOS)
         self.create_subscription(JointState, M.UNCERTAINTY, self._uncertainty, M.VIEW_QOS)
         self.create_subscription(String, M.ABORT, self._abort, M.EVENTS_QOS)
         self.create_subscription(Clock, M.CLOCK, self._on_clock, M.CLOCK_QOS)
