@@ -2,6 +2,7 @@
 
     ros2 launch input_design_ros demo.launch.py                       # c172, real time, 120 s
     ros2 launch input_design_ros demo.launch.py aircraft:=f16 fast:=true duration:=300 method:=sdp
+    ros2 launch input_design_ros demo.launch.py aircraft:=c172 params_file:=my_flight_test.yaml
 
 The node list comes from input_design_ros.nodes.demo_graph.demo_graph, which the `input-design demo`
 command uses too, so the two cannot drift apart.  The flight ends when the bridge's
@@ -20,7 +21,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 ARGUMENTS = {
-    "aircraft": ("c172", "the plant: c172, f16, linear or linear_field (nodes.demo_graph.DEMO_PLANTS)"),
+    "aircraft": ("c172", "the plant: c172, f16, linear, linear_field, cylinder or unstable (nodes.demo_graph.DEMO_PLANTS)"),
+    "params_file": ("", "a params file instead of the plant's shipped one (input-design demo --params)"),
     "fast": ("false", "lockstep on /clock (as fast as the graph) instead of real time"),
     "duration": ("0", "simulated seconds (0: the aircraft's default)"),
     "method": ("", "planner or baseline (empty: the params file's)"),
@@ -37,7 +39,7 @@ def _graph(context):
     duration = float(arg["duration"]) or DEMO_PLANTS[aircraft].duration_s
     out = Path(arg["out"] or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     specs = demo_graph(out, arg["fast"].lower() == "true", duration, int(arg["seed"]), arg["method"] or None)
-    params_file = str(config_path(aircraft))
+    params_file = arg["params_file"] or str(config_path(aircraft))
     nodes = [Node(package="input_design_ros", executable=spec.executable, name=spec.executable,
                   parameters=[params_file, spec.overrides], output="screen") for spec in specs]
     bridge = nodes[-1]

@@ -60,7 +60,7 @@ def test_the_launch_file_starts_the_demo_graph(launch_module, tmp_path):
     assert declared["aircraft"] == "c172" and declared["fast"] == "false"
     graph_function = [a for a in actions if type(a).__name__ == "OpaqueFunction"][0].kwargs["function"]
     context = {"aircraft": "f16", "fast": "true", "duration": "42", "method": "sdp", "seed": "3",
-               "out": str(tmp_path)}
+               "out": str(tmp_path), "params_file": ""}
     built = graph_function(context)
     nodes = [a for a in built if type(a).__name__ == "Node"]
     expected = demo_graph(tmp_path, True, 42.0, 3, "sdp")
@@ -70,3 +70,14 @@ def test_the_launch_file_starts_the_demo_graph(launch_module, tmp_path):
         assert node.kwargs["parameters"] == [str(config_path("f16")), spec.overrides]
     end = [a for a in built if type(a).__name__ == "RegisterEventHandler"][0]
     assert end.args[0].kwargs["target_action"] is nodes[-1]  # the flight ends with the bridge
+
+
+def test_a_params_file_replaces_the_shipped_one(launch_module, tmp_path):
+    """issue 20: any scenario runs without editing a shipped file (demo --params, launch params_file:=)."""
+    actions = launch_module.generate_launch_description().args[0]
+    graph_function = [a for a in actions if type(a).__name__ == "OpaqueFunction"][0].kwargs["function"]
+    mine = tmp_path / "mine.yaml"
+    context = {"aircraft": "unstable", "fast": "true", "duration": "0", "method": "", "seed": "0",
+               "out": str(tmp_path), "params_file": str(mine)}
+    nodes = [a for a in graph_function(context) if type(a).__name__ == "Node"]
+    assert nodes and all(n.kwargs["parameters"][0] == str(mine) for n in nodes)
