@@ -32,6 +32,7 @@ nav:
       - Bags: bags.md
       - The CLI: cli.md
       - Parameters: parameters.md
+      - Flying it over a vehicle: flight-test.md
   - How it works:
       - Architecture: architecture.md
       - Identification: identification.md
