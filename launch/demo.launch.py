@@ -21,7 +21,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 ARGUMENTS = {
-    "aircraft": ("c172", "the plant: c172, f16, linear, linear_field, cylinder or unstable (nodes.demo_graph.DEMO_PLANTS)"),
+    "aircraft": ("c172", "the plant: c172, f16, linear, linear_field, cylinder, unstable (demo_graph.DEMO_PLANTS)"),
     "params_file": ("", "a params file instead of the plant's shipped one (input-design demo --params)"),
     "fast": ("false", "lockstep on /clock (as fast as the graph) instead of real time"),
     "duration": ("0", "simulated seconds (0: the aircraft's default)"),
