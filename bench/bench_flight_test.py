@@ -6,8 +6,8 @@ Every run is a lockstep flight of :func:`input_design_ros.experiments.flight_tes
 Scenarios are the shipped params files plus the overrides printed in the JSON, so any run can
 be flown again on the ROS graph with ``./run demo --plant P -p key:=value ...``.
 
-    .venv/bin/python bench/bench_flight_test.py            > flight_test.json   # 20 runs each, ~6 min
-    .venv/bin/python bench/bench_flight_test.py --runs 5   > flight_test.json   # ~1.5 min
+    .venv/bin/python bench/bench_flight_test.py            > flight_test.json   # 20 runs each, ~4 min
+    .venv/bin/python bench/bench_flight_test.py --runs 5   > flight_test.json   # ~1 min
 """
 
 from __future__ import annotations
@@ -90,6 +90,22 @@ def c172(runs: int) -> dict:
     }
 
 
+def c172_modes(runs: int) -> dict:
+    """Replace against additive excitation on the C172 (its LQR stabiliser as the controller), in
+    calm air (no envelope) and in severe turbulence (the envelope above)."""
+    out = {}
+    for label, extra in (("calm_replace", {}), ("calm_additive", {"excitation": "additive"}),
+                         ("severe_additive", dict(C172_SEVERE, excitation="additive"))):
+        flights = run_many(f"c172 {label}", params("c172.yaml", **extra), 120.0, runs)
+        out[label] = {
+            "extra": extra, **abort_figures(flights),
+            "trace_gamma_median": statistics.median(f.final_trace_gamma for f in flights),
+            "truth_rmse_median": statistics.median(f.final_truth_rmse for f in flights),
+            "limited_sums": sum(f.gate["limited_sums"] for f in flights),
+        }
+    return out
+
+
 def unstable(runs: int) -> dict:
     out = {"overrides": UNSTABLE_ENVELOPE, "duration_s": 60.0}
     for label, extra in (("additive", {"excitation": "additive"}),
@@ -147,7 +163,8 @@ def main() -> None:
     start = machine()
     np.seterr(all="ignore")
     result = {"bench": "flight_test", "runs": args.runs, "c172_severe_turbulence": c172(args.runs),
-              "unstable": unstable(args.runs), "stop_rule": stop_rule(args.runs)}
+              "c172_modes": c172_modes(args.runs), "unstable": unstable(args.runs),
+              "stop_rule": stop_rule(args.runs)}
     result["machine"] = start
     emit(result)
 
