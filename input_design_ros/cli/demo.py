@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
+from input_design_ros.loop.supervisor import TARGET
 from input_design_ros.nodes.demo_graph import (
     DEMO_OPTIONS,
     DEMO_PLANTS,
@@ -438,7 +439,8 @@ def _summary(monitor, procs, out: Path, wall: float, args, extra: dict) -> dict:
         "envelope_aborts": _count(planner("envelope_aborts", 0)),
         "abort_latency_samples_max": _count(planner("abort_latency_samples_max", math.nan), math.nan),
         "excitation_outside_envelope": _count(planner("excitation_outside_envelope", 0)),
-        "aborts": list(monitor.aborts),
+        "aborts": [e for e in monitor.aborts if e.get("reason") != TARGET],  # a met target is a stop
+        "target_met_s": _number(planner("target_met_s", math.nan)),
         "stopped_by": str(planner("stopped_by", "duration")),
         "time_to_target_s": _number(planner("time_to_target_s", math.nan)),
         "truth_rmse": _number(planner("truth_rmse", math.nan)),
@@ -472,6 +474,8 @@ def _abort_line(e: dict) -> str:
         return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
 
     what = e.get("text") or f"{e.get('state')} {num(e.get('value'))} (limit {num(e.get('limit'))})"
+    if e.get("reason") == TARGET:
+        return f"demo: excitation stopped at t {num(e.get('t_s'))} s: {what}"
     return f"demo: excitation aborted at t {num(e.get('t_s'))} s ({e.get('reason')}): {what}"
 
 

@@ -66,6 +66,7 @@ FAILED_PLANS = "failed_plans"
 PILOT = "pilot"
 OPERATOR = "operator"
 AUTOMATIC = (ENVELOPE, PREDICTED, RESIDUAL, FAILED_PLANS)  # these re-arm by themselves
+TARGET = "target"  # not an abort: the stop rule's target was met (an event too, not counted as an abort)
 
 # The flight's end, as reported (stopped_by).
 BY_DURATION = "duration"
@@ -426,6 +427,8 @@ class FlightSupervisor:
                 if met is not None and self.state == ARMED:
                     self.stop_reason = met
                     self.target_met_s = self.flight_time_s(st.stamp_ns)
+                    self.events.append(AbortEvent(TARGET, st.stamp_ns, self.target_met_s,
+                                                  f"stop rule met ({met}); the model keeps being identified"))
                     if s.fade_s > 0:
                         self.state, self._fade_out_start = FADING_OUT, st.stamp_ns
                     else:

@@ -42,7 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from input_design_ros.config import ConfigError, flight_settings, method_param, plan_settings
 from input_design_ros.design.planner import warm_up
 from input_design_ros.loop.streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
-from input_design_ros.loop.supervisor import ABORTED, FlightSupervisor, closed_loop_settings
+from input_design_ros.loop.supervisor import ABORTED, TARGET, FlightSupervisor, closed_loop_settings
 from input_design_ros.parameters import PLANNER
 
 from . import messages as M
@@ -155,7 +155,10 @@ class Planner(Node):
             return
         for event in sup.events[self._events_sent:]:
             self.pub_abort.publish(M.yaml_string(dict(event.to_dict(), count=sup.counts["aborts"])))
-            self.get_logger().error(f"excitation aborted at t={event.t_s:.2f} s ({event.reason}): {event.text}")
+            if event.reason == TARGET:
+                self.get_logger().info(f"excitation stopped at t={event.t_s:.2f} s: {event.text}")
+            else:
+                self.get_logger().error(f"excitation aborted at t={event.t_s:.2f} s ({event.reason}): {event.text}")
         self._events_sent = len(sup.events)
         self._publish_diagnostics()
 

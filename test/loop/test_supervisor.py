@@ -90,6 +90,7 @@ def test_stop_rule_stops_at_the_target_and_fades_out(example):
     f = fly_supervised(p, 30.0)
     fig = f.figures
     assert fig["stopped_by"] == S.BY_TARGET and fig["stop_reason"] == "trace_gamma"
+    assert [e["reason"] for e in f.events] == [S.TARGET] and fig["aborts"] == 0  # said, not an abort
     k_met = int(round(fig["target_met_s"] / 0.1))
     assert f.excited[k_met - 1] and not f.excited[k_met + 10:].any()
     assert fig["time_to_target_s"] == 0.0
