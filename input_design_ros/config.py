@@ -23,7 +23,7 @@ from input_design_ros.design.feedback import Feedback
 from input_design_ros.design.planner import METHODS, PlanSettings
 from input_design_ros.design.slew import delta_max_from_frequency
 from input_design_ros.loop.envelope import FlightEnvelope
-from input_design_ros.loop.session import SessionSettings
+from input_design_ros.loop.session import DMDC, SessionSettings
 from input_design_ros.loop.stop_rules import StopTargets, entry_mask
 from input_design_ros.loop.supervisor import FlightSettings
 
@@ -361,6 +361,9 @@ def flight_settings(params: Mapping[str, Any], session: SessionSettings,
     info = info or {}
     n, m = session.n, session.m
     excitation = _get(params, "excitation")
+    if excitation == "additive" and session.model == DMDC:
+        raise ConfigError("excitation: additive needs a least-squares model of the states (model: least_squares); "
+                          "a dmdc model has reduced coordinates the vehicle's controller does not act on")
     feedback = None
     gain = params.get("feedback_gain")
     if gain is None:

@@ -102,12 +102,13 @@ def fly_supervised(params: Mapping[str, Any], duration_s: float, seed: int = 0,
     session = IdentificationSession(session_settings(merged, info))
     settings = plan_settings(merged, names, controls, dt=dt)
     flight = flight_settings(merged, session.settings, info)
+    box = settings.input_box()  # the vehicle's: additive plans keep to a share of it
     settings = closed_loop_settings(settings, flight)
     queue: list = []
     streamer = EpochStreamer(session, settings, method_param(merged), queue.append, lockstep=True,
                              max_hold_s=float(merged.get("max_hold_s", 0.0)),
                              enabled=bool(merged.get("enabled", True)))
-    sup = FlightSupervisor(streamer, flight)
+    sup = FlightSupervisor(streamer, flight, box=box)
     env = flight.envelope
 
     dt_ns = int(round(dt * 1e9))

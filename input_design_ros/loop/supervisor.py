@@ -139,7 +139,7 @@ class FlightSupervisor:
     """See the module docstring.  Call from the streamer's thread; every method that can change
     what the vehicle flies returns the :class:`Reply` to send (or None)."""
 
-    def __init__(self, streamer: EpochStreamer, settings: FlightSettings):
+    def __init__(self, streamer: EpochStreamer, settings: FlightSettings, box: tuple | None = None):
         self.streamer = streamer
         # The supervisor shapes each command (shrink, fade, the perturbation) and limits what it
         # sends against the applied input itself; the streamer checks its plan only against what
@@ -151,11 +151,16 @@ class FlightSupervisor:
         self.dt = s.dt
         self.dt_ns = int(round(s.dt * 1e9))
         self.lo, self.hi, self.delta = streamer.lo, streamer.hi, streamer.delta
+        # What the vehicle limits a sum to (additive mode plans within a share of it): the rollout
+        # of the predictive check clips to this.  (lo, hi) (m,), data units.
+        self.vehicle_lo, self.vehicle_hi = (self.lo, self.hi) if box is None else (np.asarray(box[0], float),
+                                                                                   np.asarray(box[1], float))
         self.stop_rule = StopRule(settings.targets, s.dt) if settings.targets.any else None
         self.state = ARMED if streamer.enabled else OFF
         self.events: list[AbortEvent] = []
         self.counts = {k: 0 for k in ("envelope_breaches", "envelope_aborts", "aborts", "predicted_shrinks",
-                                      "rearms", "excitation_outside_envelope", "limited", "excited_samples")}
+                                      "rearms", "excitation_outside_envelope", "limited", "excited_samples",
+                                      "not_finite")}
         self.abort_latency_samples_max: int | None = None
         self.stop_reason = ""
         self.time_to_target_s = math.nan
@@ -171,6 +176,7 @@ class FlightSupervisor:
         self._breach_since: int | None = None
         self._period_start: int | None = None  # stamp excitation (re-)armed at: the fade-in
         self._fade_out_start: int | None = None
+        self._fade_from = 1.0  # the amplitude a fade-out starts from
         self._ref: np.ndarray | None = None
         self._shrink = 1.0
         self._shrink_epoch = -1
@@ -185,6 +191,8 @@ class FlightSupervisor:
         u_t = u_plan_t - K (x_t - x_plan_t) (an open-loop roll of an unstable model from a
         measured state that is off the plan would diverge; the vehicle's loop does not)."""
         est = self.session.estimate()
+        if est.reduction is not None:  # additive needs a state model (config refuses dmdc); be safe
+            return self.session.predict(x0, plan.u)[-1]
         sc, fit, K = est.scaling, est.fit, self.settings.feedback.K
         x = np.asarray(x0, float)
         for t in range(plan.u.shape[0]):
@@ -247,16 +255,22 @@ class FlightSupervisor:
         """The operator's switch: on re-arms from any abort or stop; off fades out (if fade_s)
         and stops."""
         if on:
+            if self.state == STOPPED:  # the operator wants more than the target: the rule has had its say
+                self.stop_rule = None
             if not self.excitation_on:
                 self._arm(stamp_ns)
             elif self.state == FADING_OUT:
                 self.state = ARMED
                 self._fade_out_start = None
             return None
+        if self.state == FADING_OUT:  # already fading out: it ends as the operator's stop
+            self._abort_reason = OPERATOR
+            return None
         if self.excitation_on:
             self._abort_reason = OPERATOR
             if self.settings.fade_s > 0 and stamp_ns is not None:
-                self.state, self._fade_out_start, self.stop_reason = FADING_OUT, stamp_ns, OPERATOR
+                self._start_fade_out(stamp_ns)
+                self.stop_reason = OPERATOR
                 return None
         self.state = OFF
         self._abort_reason = OPERATOR
@@ -294,6 +308,12 @@ class FlightSupervisor:
         self._deferred = None
         return self._finish(st, reply)
 
+    def replan(self) -> Reply | None:
+        """Drop the current and next plan (a new one is armed from the next state); returns the
+        release for a sample still waiting for its answer."""
+        self.streamer.replan()
+        return self._answer_deferred()
+
     def on_stale(self) -> None:
         self.streamer.on_stale()
         self._deferred = None
@@ -304,6 +324,11 @@ class FlightSupervisor:
             return
         self.events.append(event)
         self.counts["aborts"] += 1
+        if self.state == FADING_OUT and event.reason in AUTOMATIC:
+            # A stop was already under way (operator, target): it ends now, as that stop - an
+            # automatic abort must not turn it into something that re-arms by itself.
+            self._finish_stop(event.stamp_ns)
+            return
         self.state = ABORTED
         self._abort_reason = event.reason
         self._clean_since = None
@@ -364,10 +389,14 @@ class FlightSupervisor:
             return 1.0
         t = self._prev.stamp_ns if stamp_ns is None else stamp_ns
         if self.state == FADING_OUT and self._fade_out_start is not None:
-            return max(0.0, 1.0 - (t - self._fade_out_start) / 1e9 / fade)
+            return self._fade_from * max(0.0, 1.0 - (t - self._fade_out_start) / 1e9 / fade)
         if self._period_start is None:
             self._period_start = t
         return min(1.0, max(0.0, (t - self._period_start) / 1e9 / fade))
+
+    def _start_fade_out(self, stamp_ns: int) -> None:
+        self._fade_from = self._fade(stamp_ns)  # from where the amplitude is, not from 1
+        self.state, self._fade_out_start = FADING_OUT, stamp_ns
 
     def _finish_stop(self, stamp_ns: int) -> None:
         self.state = OFF if self._abort_reason == OPERATOR else STOPPED
@@ -393,6 +422,10 @@ class FlightSupervisor:
         elif reply.kind == COMMAND:  # aborted in this very sample (a started plan failed)
             self.streamer.set_enabled(False)
             reply = Reply(RELEASE, st.stamp_ns, started=reply.started)
+        if reply.kind == RELEASE and self.state == ARMED:
+            # the streamer let the vehicle fly (arming, a missing or late plan): the next
+            # excitation period fades in again, from the input the vehicle then flies
+            self._period_start, self._ref = None, None
         if reply.kind == RELEASE and self._breach_since is not None:
             lat = int(round((st.stamp_ns - self._breach_since) / self.dt_ns))
             self.abort_latency_samples_max = max(lat, self.abort_latency_samples_max or 0)
@@ -430,7 +463,7 @@ class FlightSupervisor:
                     self.events.append(AbortEvent(TARGET, st.stamp_ns, self.target_met_s,
                                                   f"stop rule met ({met}); the model keeps being identified"))
                     if s.fade_s > 0:
-                        self.state, self._fade_out_start = FADING_OUT, st.stamp_ns
+                        self._start_fade_out(st.stamp_ns)
                     else:
                         self._finish_stop(st.stamp_ns)
         return reply
@@ -459,6 +492,9 @@ class FlightSupervisor:
         amp = self._shrink * self._fade(st.stamp_ns)
         if s.excitation == ADDITIVE:
             d = np.zeros_like(reply.u) if du is None else du[0]
+            if not np.all(np.isfinite(d)):  # a plan with NaN states: never a NaN perturbation
+                self.counts["not_finite"] += 1
+                return Reply(RELEASE, st.stamp_ns, started=reply.started)
             return Reply(COMMAND, st.stamp_ns, amp * d, reply.note, reply.started)
         u = self._ref + amp * (np.asarray(u_plan, float) - self._ref)
         if st.u_prev is not None and not slew.within(u, st.u_prev, self.lo, self.hi, self.delta):
@@ -516,7 +552,7 @@ class FlightSupervisor:
             else:
                 planned = plan.u[min(k, H - 1)]
                 u = ref + amp * (planned - ref)
-            u = np.clip(u, self.lo, self.hi)  # as the vehicle limits it
+            u = np.clip(u, self.vehicle_lo, self.vehicle_hi)  # as the vehicle limits it
             x = sc.x_data(fit.A @ sc.x(x) + fit.B @ sc.u(u))
             S = A_c @ S @ A_c.T + noise
             X.append(x)

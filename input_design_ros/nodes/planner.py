@@ -41,8 +41,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from input_design_ros.config import ConfigError, flight_settings, method_param, plan_settings
 from input_design_ros.design.planner import warm_up
+from input_design_ros.loop.session import DMDC
 from input_design_ros.loop.streaming import COMMAND, RELEASE, EpochStreamer, Reply, SolveRequest
-from input_design_ros.loop.supervisor import ABORTED, TARGET, FlightSupervisor, closed_loop_settings
+from input_design_ros.loop.supervisor import ABORTED, ENVELOPE, TARGET, FlightSupervisor, closed_loop_settings
 from input_design_ros.parameters import PLANNER
 
 from . import messages as M
@@ -76,7 +77,8 @@ class Planner(Node):
         self._stale = False
         self._first_stamp: int | None = None  # the first state seen: epochs' flight time counts from it
         self.last_error = ""
-        self.stream = SampleStream(self, self.params, self._on_settled, on_ready=self._start)
+        self.stream = SampleStream(self, self.params, self._on_settled, on_ready=self._start,
+                                   on_bad_state=self._on_bad_state)
         self.create_service(SetBool, "~/enable", self._enable)
         self.create_service(Trigger, "~/replan", self._replan)
         self.create_service(Trigger, "~/abort", self._abort)
@@ -90,6 +92,7 @@ class Planner(Node):
         try:
             settings = plan_settings(self.stream.merged_params, s.state_names, s.control_names, dt=s.dt)
             flight = flight_settings(self.stream.merged_params, s, self.stream.info)
+            box = settings.input_box()  # the vehicle's: additive plans keep to a share of it
             settings = closed_loop_settings(settings, flight)
         except ConfigError as exc:
             self.last_error = str(exc)
@@ -100,7 +103,11 @@ class Planner(Node):
         lockstep = (self.stream.info or {}).get("mode") == "lockstep"
         self.streamer = EpochStreamer(self.stream.session, settings, self.method, self._submit, lockstep=lockstep,
                                       max_hold_s=self.params["max_hold_s"], enabled=self.params["enabled"])
-        self.supervisor = FlightSupervisor(self.streamer, flight)
+        self.supervisor = FlightSupervisor(self.streamer, flight, box=box)
+        if s.model == DMDC and (flight.envelope is not None or flight.targets.any or flight.residual_sigmas):
+            self.get_logger().warning("a dmdc model has no state prediction: the predictive envelope check, the "
+                                      "residual abort, the stop rule and truth scoring are off (the measured "
+                                      "envelope holds)")
         env = flight.envelope
         self.get_logger().info(
             f"{self.method}: {settings.horizon_steps}-sample epochs ({settings.horizon_steps * s.dt:g} s)"
@@ -135,6 +142,14 @@ class Planner(Node):
         if self.supervisor is None:
             return
         self._send(self.supervisor.on_settled(settled))
+
+    def _on_bad_state(self, stamp_ns: int, why: str) -> None:
+        """A state that cannot be used (NaN, wrong size): the vehicle cannot be judged, so the
+        excitation aborts as for a breach, and the sample gets its answer (a release)."""
+        if self.supervisor is None:
+            return
+        self._send(self.supervisor.abort(stamp_ns, ENVELOPE, f"unusable state ({why})"))
+        self._send(Reply(RELEASE, stamp_ns))
 
     def _send(self, reply: Reply | None) -> None:
         if reply is None:
@@ -253,7 +268,7 @@ class Planner(Node):
         if self.streamer is None:
             response.success, response.message = False, "not ready: " + (self.last_error or "no vehicle yet")
             return response
-        self.streamer.replan()
+        self._send(self.supervisor.replan())
         response.success, response.message = True, "the current plan is dropped; replanning from the next state"
         return response
 

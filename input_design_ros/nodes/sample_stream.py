@@ -26,7 +26,7 @@ from std_msgs.msg import Float32MultiArray, String
 from threadpoolctl import threadpool_limits
 
 from input_design_ros.config import ConfigError, missing_plant_info, session_settings, with_plant_info
-from input_design_ros.identification.pairing import NAME_MISMATCH, SampleFeed, SamplePairer, Settled
+from input_design_ros.identification.pairing import MALFORMED, NAME_MISMATCH, SampleFeed, SamplePairer, Settled
 from input_design_ros.loop.session import DMDC, IdentificationSession
 from input_design_ros.plants.fields import field_shape, with_field_names
 
@@ -41,11 +41,13 @@ class SampleStream:
     settled state after its sample (if any) was added to the session."""
 
     def __init__(self, node: Node, params: dict, on_settled: Callable[[Settled], None],
-                 on_ready: Callable[[], None] | None = None):
+                 on_ready: Callable[[], None] | None = None,
+                 on_bad_state: Callable[[int, str], None] | None = None):
         self.node = node
         self.params = params
         self.on_settled = on_settled
         self.on_ready = on_ready
+        self.on_bad_state = on_bad_state  # (stamp, why) for a state rejected as malformed (NaN, size)
         self.info: dict | None = None
         self.session: IdentificationSession | None = None
         self.pairer: SamplePairer | None = None
@@ -174,6 +176,8 @@ class SampleStream:
         if isinstance(result, str):
             why = self.feed.last_mismatch if result == NAME_MISMATCH else result
             self.node.get_logger().warning(f"{kind} rejected: {why}", throttle_duration_sec=5.0)
+            if kind == "state" and result == MALFORMED and self.on_bad_state is not None:
+                self.on_bad_state(stamp, why)
             return
         for settled in result:
             self.on_settled(settled)

@@ -126,3 +126,54 @@ def test_failed_plans_abort(example):
     k = int(round(f.events[0]["t_s"] / 0.1))
     assert not f.excited[k:].any()  # released at the second failed epoch's start, and not re-armed
     assert f.figures["stopped_by"] == S.BY_ABORT
+
+
+def _amplitude_run(example, k_off, fade_s=3.0, **extra):
+    """The flight with the operator's off at sample k_off (None: never)."""
+    def operator(k, sup):
+        if k == k_off:
+            sup.enable(False, k * 100_000_000)
+
+    return fly_supervised(dict(example, fade_s=fade_s, **extra), 20.0, operator=operator)
+
+
+def test_a_fade_out_starts_from_the_amplitude_it_is_at(example):
+    """Review of issue 20: switched off during the fade-in, the excitation must not jump back to full."""
+    base = _amplitude_run(example, None)
+    k0 = int(np.argmax(base.excited))  # the first excited sample; the fade-in lasts 30 samples
+    off = _amplitude_run(example, k0 + 3)
+    # while the base flight keeps fading in, the switched-off one only moves toward its start input
+    dev_base = np.abs(base.U[:, k0 + 3:k0 + 10] - base.U[:, [k0]]).max()
+    dev_off = np.abs(off.U[:, k0 + 3:k0 + 10] - off.U[:, [k0]]).max()
+    assert dev_off <= dev_base
+    assert not off.excited[k0 + 3 + 30:].any() and off.figures["stopped_by"] == S.BY_OPERATOR
+
+
+def test_an_automatic_abort_during_a_fade_out_ends_the_stop_it_interrupted(example):
+    """Review of issue 20: an operator's off that is fading out must not become an automatic
+    abort that re-arms by itself."""
+    lo, hi = np.array([-LIM, -INF, -INF, -INF]), np.array([LIM, INF, INF, INF])
+    p = {"envelope.x_min": lo.tolist(), "envelope.x_max": hi.tolist(), "envelope.rearm_s": 1.0}
+    f = _amplitude_run(example, 78, **p)
+    assert f.figures["stopped_by"] == S.BY_OPERATOR and f.figures["excitation"] == S.OFF
+    assert not f.excited[78 + 30:].any()
+    k_later = [int(round(e["t_s"] / 0.1)) for e in f.events if e["t_s"] > 7.8]
+    assert k_later  # an automatic abort came during the fade-out (and did not re-arm)
+
+
+def test_enable_after_a_met_target_excites_again(example):
+    def operator(k, sup):
+        if k == 200:
+            sup.enable(True, k * 100_000_000)
+
+    f = fly_supervised(dict(example, **{"stop.trace_gamma": 4e-5}), 30.0, operator=operator)
+    k_met = int(round(f.figures["target_met_s"] / 0.1))
+    assert k_met < 200 and not f.excited[k_met:200].any() and f.excited[200:].any()
+    assert [e["reason"] for e in f.events] == [S.TARGET]  # the rule has had its say: no second stop
+
+
+def test_additive_needs_a_state_model(unstable):
+    from input_design_ros.config import ConfigError
+
+    with pytest.raises(ConfigError, match="least-squares"):
+        fly_supervised(dict(unstable, excitation="additive", model="dmdc"), 5.0)
