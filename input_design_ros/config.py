@@ -56,10 +56,12 @@ def _key_matches(key: str, fqn: str) -> bool:
     return re.fullmatch(pattern, fqn) is not None
 
 
-def _flatten(prefix: str, value: Any, out: dict) -> None:
+def flatten(prefix: str, value: Any, out: dict) -> None:
+    """Nested params into ``out`` as dotted names, as ROS flattens them (``plant: {aircraft: f16}``
+    is ``plant.aircraft``)."""
     if isinstance(value, dict):
         for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+            flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
     else:
         out[prefix] = value
 
@@ -93,7 +95,7 @@ def load_params(path: str | Path, node: str = "planner", namespace: str = "") ->
         section = doc[key]
         if not isinstance(section, dict) or "ros__parameters" not in section:
             raise ConfigError(f"config {path}: section '{key}' needs a 'ros__parameters:' mapping")
-        _flatten("", section["ros__parameters"] or {}, params)
+        flatten("", section["ros__parameters"] or {}, params)
     bad = unknown_keys(params)
     if bad:
         raise ConfigError(f"config {path}: {'; '.join(bad)}")
@@ -365,15 +367,14 @@ def flight_settings(params: Mapping[str, Any], session: SessionSettings,
         raise ConfigError("excitation: additive needs a least-squares model of the states (model: least_squares); "
                           "a dmdc model has reduced coordinates the vehicle's controller does not act on")
     feedback = None
-    gain = params.get("feedback_gain")
-    if gain is None:
+    trim = (session.x_trim if session.x_trim is not None else np.zeros(n),
+            session.u_trim if session.u_trim is not None else np.zeros(m))
+    if params.get("feedback_gain") is not None:  # a configured gain acts about the configured trim
+        gain, (x_ref, u_ref) = params["feedback_gain"], trim
+    else:  # the vehicle's, about its own reference
         gain = info.get("feedback_gain")
+        x_ref, u_ref = info.get("feedback_x_ref", trim[0]), info.get("feedback_u_ref", trim[1])
     if gain is not None:
-        x_ref = info.get("feedback_x_ref", session.x_trim if session.x_trim is not None else np.zeros(n))
-        u_ref = info.get("feedback_u_ref", session.u_trim if session.u_trim is not None else np.zeros(m))
-        if params.get("feedback_gain") is not None:  # a configured gain acts about the configured trim
-            x_ref = session.x_trim if session.x_trim is not None else np.zeros(n)
-            u_ref = session.u_trim if session.u_trim is not None else np.zeros(m)
         try:
             feedback = Feedback.build(np.asarray(gain, float).ravel(), x_ref, u_ref)
         except ValueError as exc:

@@ -37,7 +37,13 @@ from input_design_ros.loop.session import IdentificationSession
 from input_design_ros.loop.streaming import COMMAND, DEFER, RELEASE, EpochStreamer
 from input_design_ros.loop.supervisor import REPLACE, FlightSupervisor, closed_loop_settings
 from input_design_ros.loop.vehicle import VehicleSide
-from input_design_ros.plants.factory import InitialFlight, make_plant, make_stabilizer, plant_info
+from input_design_ros.plants.factory import (
+    InitialFlight,
+    controller_info,
+    make_plant,
+    make_stabilizer,
+    plant_info,
+)
 
 
 @dataclass
@@ -69,16 +75,6 @@ class SupervisedFlight:
         return out
 
 
-def _info(plant, stabilizer) -> dict:
-    info = plant_info(plant)
-    info.update(feedback_gain=np.ravel(stabilizer.K).tolist(), feedback_x_ref=np.ravel(stabilizer.x_ref).tolist(),
-                feedback_u_ref=[0.0] * len(plant.control_names))
-    if "truth_A" not in info and hasattr(plant, "truth"):
-        A, B = plant.truth()
-        info.update(truth_A=np.ravel(A).tolist(), truth_B=np.ravel(B).tolist())
-    return info
-
-
 def fly_supervised(params: Mapping[str, Any], duration_s: float, seed: int = 0,
                    operator: Callable[[int, FlightSupervisor], None] | None = None) -> SupervisedFlight:
     """Fly ``duration_s`` simulated seconds of the scenario ``params`` (flat keys, as a params
@@ -89,7 +85,7 @@ def fly_supervised(params: Mapping[str, Any], duration_s: float, seed: int = 0,
     section = {k[len("plant."):]: v for k, v in params.items() if k.startswith("plant.") and v is not None}
     plant = make_plant(section, seed=seed)
     stabilizer = make_stabilizer(plant)
-    info = _info(plant, stabilizer)
+    info = dict(plant_info(plant), **controller_info(stabilizer))  # what the bridge publishes
     merged = with_plant_info(params, info)
     names, controls, dt = tuple(plant.state_names), tuple(plant.control_names), float(plant.dt)
     lo, hi, delta = command_limits(merged, controls, dt)

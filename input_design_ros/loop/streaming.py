@@ -124,16 +124,17 @@ class EpochStreamer:
 
     def __init__(self, session: IdentificationSession, settings: PlanSettings, method: str,
                  submit: Callable[[SolveRequest], None], lockstep: bool = False, max_hold_s: float = 0.0,
-                 enabled: bool = True, check_against_applied: bool = True):
+                 enabled: bool = True):
         self.session = session
         self.settings = epoch_settings(settings, lockstep)
         self.method = method
         self.submit = submit
         self.lockstep = lockstep
         self.enabled = enabled
-        # Additive excitation: the applied input is the controller's plus the perturbation, so a
-        # planned input is checked against the one planned before it, not against the applied.
-        self.check_against_applied = check_against_applied
+        # Each planned input is checked against the input applied over the last sample; a flight
+        # supervisor, which shapes and limits what is sent itself, turns this off (the plan is then
+        # checked against the input planned before it).
+        self.check_against_applied = True
         # Where a plan leaves the vehicle, from the measured state at its start: the model rolled
         # with the plan's inputs (replace), or the closed loop that tracks the plan (additive: the
         # flight supervisor sets it).  (x (n,), plan) -> x at the plan's end (n,), data units.

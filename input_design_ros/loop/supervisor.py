@@ -170,7 +170,7 @@ class FlightSupervisor:
         self._abort_reason = ""
         self._first_ns: int | None = None
         self._prev: Settled | None = None
-        self._deferred: tuple[Settled, bool] | None = None
+        self._deferred: Settled | None = None  # a lockstep sample waiting for its plan
         self._residual_run = 0
         self._clean_since: int | None = None
         self._breach_since: int | None = None
@@ -304,8 +304,7 @@ class FlightSupervisor:
         reply = self.streamer.on_solved(request, plan, error)
         if reply is None or self._deferred is None:
             return reply
-        st, _ = self._deferred
-        self._deferred = None
+        st, self._deferred = self._deferred, None
         return self._finish(st, reply)
 
     def replan(self) -> Reply | None:
@@ -406,14 +405,13 @@ class FlightSupervisor:
     def _answer_deferred(self) -> Reply | None:
         if self._deferred is None:
             return None
-        st, _ = self._deferred
-        self._deferred = None
+        st, self._deferred = self._deferred, None
         return self._finish(st, Reply(RELEASE, st.stamp_ns))
 
     # -- internals: the answer ------------------------------------------------------------------
     def _finish(self, st: Settled, reply: Reply) -> Reply:
         if reply.kind == DEFER:
-            self._deferred = (st, self._outside)
+            self._deferred = st
             return reply
         if reply.started is not None:
             reply = self._score_epoch(st, reply)

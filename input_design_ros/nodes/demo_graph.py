@@ -171,14 +171,6 @@ def _check(name: str, value: Any, where: str) -> None:
             raise ParamsError(f"{where}: {exc}") from None
 
 
-def _flatten(prefix: str, value: Any, out: dict) -> None:
-    if isinstance(value, dict) and value:
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    elif prefix:
-        out[prefix] = value
-
-
 def _nest(flat: dict) -> dict:
     """Dotted names back into the nested form the shipped files use (a name that cannot nest,
     because a shorter one holds a value, stays dotted: rcl reads both)."""
@@ -205,6 +197,8 @@ _MISSING = object()
 def read_params(path: Path) -> dict[str, dict[str, Any]]:
     """A ROS params file as {section: {dotted name: value}}, every key checked against the table
     (as ``--config`` is: :func:`input_design_ros.config.load_params`)."""
+    from input_design_ros.config import flatten  # as --config flattens (config is heavy: lazily, as _check)
+
     path = Path(path)
     try:
         doc = yaml.load(path.read_text(), Loader=_RosYamlLoader)
@@ -220,7 +214,7 @@ def read_params(path: Path) -> dict[str, dict[str, Any]]:
         if body is _MISSING or not isinstance(body or {}, dict):
             raise ParamsError(f"params file {path}: section '{key}' needs a 'ros__parameters:' mapping")
         flat: dict[str, Any] = {}
-        _flatten("", body or {}, flat)
+        flatten("", body or {}, flat)
         for name, value in flat.items():
             _check(name, value, f"params file {path}, section '{key}'")
         sections[str(key)] = flat

@@ -45,7 +45,7 @@ from input_design_ros.config import command_limits, flight_envelope, with_plant_
 from input_design_ros.loop import command_gate as cg
 from input_design_ros.loop.vehicle import VehicleSide
 from input_design_ros.parameters import BRIDGE
-from input_design_ros.plants.factory import InitialFlight, make_plant, make_stabilizer, plant_info
+from input_design_ros.plants.factory import InitialFlight, controller_info, make_plant, make_stabilizer, plant_info
 
 from . import messages as M
 from .ros_params import declare
@@ -74,11 +74,9 @@ class SimBridge(Node):
         stabilizer = make_stabilizer(self.plant)
         self.flight = InitialFlight(self.plant, p["initial_flight.seconds"], p["initial_flight.excitation"],
                                     p["seed"], stabilizer)
-        if self.field_shape_of(self.plant) is None:
-            # The controller a planner exciting on top of it must know: u = -K (x - x_ref).
-            self.info.update(feedback_gain=[float(v) for v in np.ravel(stabilizer.K)],
-                             feedback_x_ref=[float(v) for v in np.ravel(stabilizer.x_ref)],
-                             feedback_u_ref=[0.0] * len(self.plant.control_names))
+        self.field_shape = getattr(self.plant, "field_shape", None)
+        if self.field_shape is None:
+            self.info.update(controller_info(stabilizer))
             envelope = flight_envelope(limits, self.plant.state_names, np.asarray(self.plant.x_trim, float))
         else:
             envelope = None
@@ -98,7 +96,6 @@ class SimBridge(Node):
         self._wall_end: float | None = None
         self._closed = False
 
-        self.field_shape = getattr(self.plant, "field_shape", None)
         if self.field_shape is not None:
             # A field's step and stabiliser are memory-bound products over n values: BLAS threads
             # only thrash against the other nodes on a shared machine (see identification.streaming_dmdc).
@@ -199,10 +196,6 @@ class SimBridge(Node):
         except Exception as exc:  # rclpy's InvalidHandle / RCLError once the node is destroyed
             if not self._stop.is_set():
                 self.get_logger().warning(f"the last sample may not have reached every subscriber: {exc}")
-
-    @staticmethod
-    def field_shape_of(plant):
-        return getattr(plant, "field_shape", None)
 
     def _publish_sample(self, x: np.ndarray) -> None:
         stamp = self._start_ns + self.k * self.dt_ns

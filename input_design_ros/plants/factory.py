@@ -46,6 +46,7 @@ from .two_mass import example_plant
 __all__ = [
     "KINDS",
     "InitialFlight",
+    "controller_info",
     "PlantConfigError",
     "fly_initial_data",
     "make_plant",
@@ -160,6 +161,16 @@ def make_stabilizer(plant) -> LQRStabilizer:
             return lqr
     return LQRStabilizer(np.zeros((len(plant.control_names), len(plant.state_names))),
                          np.asarray(plant.x_trim, float))
+
+
+def controller_info(stabilizer: LQRStabilizer) -> dict[str, Any]:
+    """The vehicle controller ``u = u_ref - K (x - x_ref)`` as plant_info keys (flat lists of
+    floats): ``feedback_gain`` K (m, n) row-major, ``feedback_x_ref`` (n,), ``feedback_u_ref``
+    (m,) - what a planner exciting on top of that controller (additive) must know."""
+    K = np.asarray(stabilizer.K, float)
+    return {"feedback_gain": [float(v) for v in K.ravel()],
+            "feedback_x_ref": [float(v) for v in np.ravel(stabilizer.x_ref)],
+            "feedback_u_ref": [0.0] * K.shape[0]}  # the stabiliser commands deviations from trim
 
 
 def plant_info(plant) -> dict[str, Any]:
