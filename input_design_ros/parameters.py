@@ -62,7 +62,9 @@ def _p(name, kind, default, description, nodes, **kw) -> Param:
 
 # Defaults derived from other values, for rows whose default is None or 0 (the row's text says
 # so, from these numbers; the code reads these names).
-CCP_MAX_ITERS = {"sdp": 10, "lp": 3, "fw": 30, "dopt": 30}  # ccp_max_iters unset
+# ccp_max_iters unset; lp_priced: the LP with validity_model's sigma^2 (design/ccp.py), which
+# line-searches every step and so may take more of them than the paper's 3
+CCP_MAX_ITERS = {"sdp": 10, "lp": 3, "lp_priced": 10, "fw": 30, "dopt": 30}
 DEADLINE_SHARE = 0.8  # deadline_s unset, planner node in real time: this share of an epoch (H dt)
 WATCHDOG_SAMPLES = 2  # watchdog_s 0: commands older than this many samples
 
@@ -159,7 +161,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),
     _p("terminal_input_hold", BOOL, False, "last planned input equals the one before", _PLAN),
     _p("ccp_max_iters", INTEGER, None, f"CCP iterations (default {CCP_MAX_ITERS['sdp']} sdp, {CCP_MAX_ITERS['lp']} lp, "
-       f"{CCP_MAX_ITERS['fw']} fw/dopt)", _PLAN, minimum=1),
+       f"{CCP_MAX_ITERS['fw']} fw/dopt; {CCP_MAX_ITERS['lp_priced']} lp with validity_model)", _PLAN, minimum=1),
     _p("ccp_tol", DOUBLE, 1e-3, "stop when the objective improves by less than this share", _PLAN, minimum=0.0),
     _p("sdp_init", STRING, "fw", "SDP start: fw (Frank-Wolfe first), best (of the starts), sinusoid "
        "(the reference's)", _PLAN, choices=("fw", "best", "sinusoid")),

@@ -5,8 +5,11 @@
   Each step is solved by the structure-exploiting interior-point method of :mod:`.trace_inverse_ipm`
   (``sdp_solver="ipm"``, the default) or as the Schur-complement SDP by Clarabel
   (``"clarabel"``, the reference); a step the IPM cannot finish is handed to Clarabel.
-- ``lp``: the paper's surrogate ``max tr W_hat``, iterated the same way (a linear program).
-- ``fw``: Frank–Wolfe on the true objective: each step is the same LP with the gradient of
+- ``lp``: the paper's surrogate ``max tr W_hat``, iterated the same way (a linear program);
+  with a sigma^2 model (``validity_model``) whitened by the information so far and each step
+  line-searched on tr Gamma with the predicted sigma^2 (:func:`_ccp_lp_priced`).
+- ``fw``: Frank–Wolfe on the true objective (with a sigma^2 model, tr W^-1 times the sigma^2 it
+  predicts, gradient included): each step is the same LP with the gradient of
   ``tr W^-1`` as its cost, then an exact line search.  It keeps the LP's speed but weights
   directions by ``W^-2``, so it cannot pour all information into one direction as the plain
   LP surrogate can; monotone, so it never ends worse than where it starts.
@@ -24,6 +27,7 @@ with its best feasible iterate and status :data:`DEADLINE`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +40,7 @@ from .slew import ramp_feasible
 from .solvers import LinearProgram, SchurSDP
 from .status import DEADLINE, INFEASIBLE, MAX_ITERS, OPTIMAL, SOLVER_ERROR, USABLE
 from .trace_inverse_ipm import TraceInverseIPM
+from .validity import Sigma2Model
 
 FEAS_TOL = 1e-7
 
@@ -108,14 +113,16 @@ def fallback(problem: DesignProblem, method: str, status: str, message: str, t0:
 
 
 def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray],
-                   deadline: float | None = None):
-    """The best feasible candidate plan (by true objective), else any feasible point."""
+                   deadline: float | None = None, objective: Callable[[np.ndarray], float] | None = None):
+    """The best feasible candidate plan (by ``objective``, default the true objective), else any
+    feasible point."""
+    objective = problem.objective if objective is None else objective
     best, best_f = None, np.inf
     cons = problem.constraints
     for c in candidates:
         c = np.clip(np.asarray(c, float).reshape(-1), cons.lb, cons.ub)
         if cons.violation(c) <= FEAS_TOL:
-            f = problem.objective(c)
+            f = objective(c)
             if f < best_f:
                 best, best_f = c, f
     if best is not None:
@@ -141,18 +148,22 @@ def sinusoid_start(problem: DesignProblem, rng: np.random.Generator) -> np.ndarr
 
 def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray] | None = None,
              max_iters: int | None = None, tol: float = 1e-3, seed: int = 0,
-             deadline: float | None = None, sdp_solver: str = "ipm") -> PlanResult:
+             deadline: float | None = None, sdp_solver: str = "ipm",
+             sigma2_model: Sigma2Model | None = None) -> PlanResult:
     """Run the convex–concave procedure (``sdp``/``lp``) or Frank–Wolfe (``fw``/``dopt``).
 
     deadline: ``time.perf_counter()`` value to return by (None: none); sdp_solver: ``ipm`` or
-    ``clarabel`` for the SDP steps."""
+    ``clarabel`` for the SDP steps.  sigma2_model (``validity_model``): the start, the LP's steps
+    and Frank–Wolfe's (``fw``) are judged by tr Gamma with the sigma^2 it predicts (see
+    :func:`priced`); the SDP's steps are not."""
     t0 = time.perf_counter()
     if sdp_solver not in SDP_SOLVERS:
         raise ValueError(f"unknown sdp_solver {sdp_solver!r}; choose from {', '.join(SDP_SOLVERS)}")
     try:
         lp = LazyLP(problem.constraints)
         candidates = list(init or []) + [sinusoid_start(problem, np.random.default_rng(seed))]
-        status, v = feasible_start(problem, lp, candidates, deadline)
+        price = None if sigma2_model is None else priced(problem, sigma2_model)
+        status, v = feasible_start(problem, lp, candidates, deadline, price)
         if v is None:
             if status == DEADLINE:
                 return fallback(problem, method, DEADLINE, "the deadline passed before any "
@@ -164,10 +175,13 @@ def plan_ccp(problem: DesignProblem, method: str = "sdp", init: list[np.ndarray]
         if method == "sdp":
             return _ccp_sdp(problem, v, max_iters or CCP_MAX_ITERS["sdp"], tol, t0, deadline, sdp_solver)
         if method == "lp":
+            if price is not None:
+                return _ccp_lp_priced(problem, lp, v, max_iters or CCP_MAX_ITERS["lp_priced"], tol, t0, deadline,
+                                      sigma2_model)
             return _ccp_lp(problem, lp, v, max_iters or CCP_MAX_ITERS["lp"], tol, t0, deadline)
         if method in ("fw", "dopt"):
             return frank_wolfe(problem, lp, v, max_iters or CCP_MAX_ITERS[method], tol, t0, criterion=method,
-                               deadline=deadline)
+                               deadline=deadline, sigma2_model=sigma2_model if method == "fw" else None)
         raise ValueError(f"unknown method {method!r}")
     except InfeasibleDesign as exc:
         return fallback(problem, method, INFEASIBLE, str(exc), t0)
@@ -304,30 +318,102 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline) -> PlanResult:
     return out
 
 
-def _criterion(problem: DesignProblem, criterion: str):
-    """Value and gradient (w.r.t. the new columns Zn) of the design criterion."""
+def priced(problem: DesignProblem, model: Sigma2Model) -> Callable[[np.ndarray], float]:
+    """Plan v (nv,) -> tr Gamma after it with the sigma^2 ``model`` predicts for its columns: the
+    objective a plan is finally chosen by under ``validity_model``."""
+    return lambda v: trace_gamma(problem.information(v), model.predict(problem.z_new(v)))
+
+
+def _ccp_lp_priced(problem, lp, v, max_iters, tol, t0, deadline, model) -> PlanResult:
+    """The LP surrogate made validity-aware (``validity_model``).  The paper's surrogate of tr W^-1
+    is ``max tr W_hat``; this one is the linearised log of ``sigma^2 / tr(W_k^-1 W)``:
+
+    - **the information in the coordinates the information so far whitens**, ``tr(W_k^-1 W)`` at
+      the iterate's ``W_k``.  The plain ``tr W`` depends on how the regressors are scaled and
+      pours every input into the largest gain, which tr W^-1 barely rewards; whitened, the
+      directions already well known weigh little;
+    - **divided by the sigma^2 the plan will leave** (the ``model``'s): in log form, the LP's cost
+      is ``d log sigma^2 - d log tr(W_k^-1 W)`` at ``v_k`` (the Dinkelbach form of a ratio);
+    - **each step taken only as far as it lowers the criterion a plan is finally judged by**
+      (tr Gamma with the predicted sigma^2): the LP's vertex ``s`` gives the direction, a bounded
+      line search on ``v + gamma (s - v)`` the length, so the plan never ends above its start.
+
+    Measured in the C172 epochs (docs/experiments.md, "The LP that does not lose"; seeds 0 / 100 /
+    200, 20 runs, final tr Cov / the multisine's): the plain surrogate's direction with the same line
+    search 1.02 (seed 0); whitened 0.96 / 0.96 / 1.03; whitened and priced, 3 steps 0.83 / 0.85 /
+    0.99, 10 steps (the default, :data:`~input_design_ros.parameters.CCP_MAX_ITERS`) 0.74 / - / 0.90,
+    30 steps - / 0.84 / 0.98."""
+    price = priced(problem, model)
+    f = price(v)
+    history = [problem.objective(v)]
+    status = MAX_ITERS
+    it = 0
+    worst = 0.0
+    for it in range(1, max_iters + 1):
+        if past(deadline):
+            status, it = DEADLINE, it - 1
+            break
+        Zn = problem.z_new(v)
+        Wi = np.linalg.inv(problem.W_past + Zn @ Zn.T)
+        gain = 2.0 * np.einsum("at,ati->i", Wi @ Zn, problem.E) / Wi.shape[0]  # of log tr(W_k^-1 W)
+        s2 = model.predict(Zn)
+        cost = np.einsum("at,ati->i", model.gradient(Zn), problem.E) / s2 if s2 > 0 else 0.0  # of log sigma^2
+        st, s_vertex = lp.solve(cost - gain, deadline)
+        if s_vertex is None:
+            if st == DEADLINE:
+                status = DEADLINE
+            break
+        viol = problem.constraints.violation(s_vertex)
+        if viol > FEAS_TOL:
+            break
+        worst = max(worst, viol)
+        direction = s_vertex - v
+
+        def along(gamma):  # called only in this iteration
+            return price(v + gamma * direction)  # noqa: B023
+
+        res = minimize_scalar(along, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-3})
+        gamma = float(res.x) if res.fun < along(1.0) else 1.0
+        f_new = along(gamma)
+        if not f_new < f * (1.0 - 0.1 * tol):
+            status = OPTIMAL
+            break
+        v, f = v + gamma * direction, f_new
+        history.append(problem.objective(v))
+    out = _finish(problem, "lp", status, v, it, t0, history)
+    out.solver_violation = worst
+    return out
+
+
+def _criterion(problem: DesignProblem, criterion: str, model: Sigma2Model | None = None):
+    """Value and gradient (w.r.t. the new columns Zn) of the design criterion, both of (W, Zn)
+    with W = W_past + Zn Zn^T; ``fw`` with a sigma^2 ``model`` is tr W^-1 times its predicted
+    sigma^2, whose gradient adds tr W^-1 times the sigma^2's."""
     s2 = problem.sigma2
 
-    def value(W):
+    def value(W, Zn):
         if criterion == "fw":
-            return trace_gamma(W, s2)
+            return trace_gamma(W, s2 if model is None else model.predict(Zn))
         sign, logdet = np.linalg.slogdet(0.5 * (W + W.T))
         return -logdet if sign > 0 else np.inf
 
     def grad_zn(W, Zn):
         Wi = np.linalg.inv(W)
-        if criterion == "fw":
+        if criterion != "fw":
+            return -2.0 * Wi @ Zn
+        if model is None:
             return -2.0 * s2 * (Wi @ Wi) @ Zn
-        return -2.0 * Wi @ Zn
+        return -2.0 * model.predict(Zn) * (Wi @ Wi) @ Zn + float(np.trace(Wi)) * model.gradient(Zn)
 
     return value, grad_zn
 
 
-def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=None) -> PlanResult:
-    value, grad_zn = _criterion(problem, criterion)
+def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=None,
+                sigma2_model: Sigma2Model | None = None) -> PlanResult:
+    value, grad_zn = _criterion(problem, criterion, sigma2_model)
     Zn = problem.z_new(v)
     W = problem.W_past + Zn @ Zn.T
-    f = value(W)
+    f = value(W, Zn)
     history = [problem.objective(v)]
     status = MAX_ITERS
     it = 0
@@ -356,7 +442,7 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=Non
         quad = Dn @ Dn.T
 
         def along(gamma):  # called only in this iteration
-            return value(W + gamma * (cross + cross.T) + gamma * gamma * quad)  # noqa: B023
+            return value(W + gamma * (cross + cross.T) + gamma * gamma * quad, Zn + gamma * Dn)  # noqa: B023
 
         res = minimize_scalar(along, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-4})
         gamma = float(res.x) if res.fun < along(1.0) else 1.0

@@ -22,12 +22,13 @@ from input_design_ros.identification.statistics import SufficientStats
 from input_design_ros.parameters import default
 
 from . import baselines, flight_inputs
-from .ccp import PlanResult, fallback, past, plan_ccp
-from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to, trace_gamma
+from .ccp import PlanResult, fallback, past, plan_ccp, priced
+from .holding import HELD, KEPT, no_worse_than_holding, predicted
+from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
 from .slew import ramp_feasible
 from .solvers import one_blas_thread
 from .status import DEADLINE, INFEASIBLE, INVALID, OPTIMAL
-from .validity import AMPLITUDES, Sigma2Model, choose_amplitude
+from .validity import AMPLITUDES, AmplitudeChoice, Sigma2Model, choose_amplitude
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 # The flight-test engineer's inputs (design/flight_inputs.py) after the reference's baselines.
@@ -136,6 +137,16 @@ class Plan:
     # after flying it (nan without a predictor).
     amplitude: float = 1.0
     predicted_sigma2: float = float("nan")
+    # design/holding.py: kept, shrunk or held against holding still, whose predicted tr Gamma
+    # is hold_objective (nan for baselines and fallbacks, which are not checked)
+    hold_verdict: str = KEPT
+    hold_objective: float = float("nan")
+
+    @property
+    def excites(self) -> bool:
+        """Whether flying it excites: a feasible design, not one held back to the hold plan (over
+        a vehicle's controller such plans fly as no perturbation)."""
+        return self.feasible and self.hold_verdict != HELD
 
     def to_dict(self) -> dict:
         return {
@@ -144,7 +155,8 @@ class Plan:
             "solve_time_s": self.solve_time_s, "iterations": self.iterations,
             "history": self.history, "message": self.message, "feasible": self.feasible,
             "limiter_change": self.limiter_change, "amplitude": self.amplitude,
-            "predicted_sigma2": self.predicted_sigma2,
+            "predicted_sigma2": self.predicted_sigma2, "hold_verdict": self.hold_verdict,
+            "hold_objective": self.hold_objective,
         }
 
 
@@ -296,7 +308,8 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
         for b in settings.starts:
             u = baseline_inputs(b, settings, u_prev, fit.m, seed, deadline)
             init.append(scaling.u(u.T).T.reshape(-1))
-    res = _solve(method, problem, init, settings, seed, deadline)
+    pricing = sigma2_model if settings.validity_model == "quadratic" else None
+    res = _solve(method, problem, init, settings, seed, deadline, pricing)
     choice = None
     if settings.validity_model == "quadratic" and res.ok:
         if sigma2_model is None:
@@ -306,26 +319,60 @@ def _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2
             notes.append("validity_model: deadline reached; the plan is unscaled")
         else:
             choice = choose_amplitude(problem, res.u.reshape(-1), sigma2_model, settings.validity_amplitudes)
+            choice = _no_worse_than_the_starts(problem, init, sigma2_model, settings, choice, notes)
             res.u = problem.inputs(choice.v).copy()
+    model = sigma2_model if choice is not None else None
+    check = None
+    if res.ok:  # a design, not the fallback: never one predicted worse than holding still
+        check = no_worse_than_holding(problem, res.u.reshape(-1), model, settings.validity_amplitudes,
+                                      FEASIBLE_TOL)
+        if check.verdict != KEPT:
+            res.u = problem.inputs(check.v).copy()
+        if check.message:
+            notes.append(check.message)
     if notes:
         res.message = "; ".join([res.message, *notes] if res.message else notes)
     plan = _finalise(res, problem, scaling, settings, u_prev, t0)
-    if choice is not None:
-        plan.amplitude, plan.predicted_sigma2 = choice.alpha, choice.sigma2
+    if check is not None:
         # the prediction the plan was chosen by: tr Gamma with the sigma^2 it will leave
-        plan.objective = trace_gamma(problem.information(scaling.u(plan.u.T).T.reshape(-1)), choice.sigma2)
+        plan.objective, sigma2 = predicted(problem, scaling.u(plan.u.T).T.reshape(-1), model)
+        plan.hold_verdict, plan.hold_objective = check.verdict, check.hold_trace_gamma
+        plan.amplitude = check.amplitude * (choice.alpha if choice is not None else 1.0)
+        if model is not None:
+            plan.predicted_sigma2 = sigma2
     return plan
 
 
-def _solve(method, problem, init, settings, seed, deadline) -> PlanResult:
-    """Run planner ``method`` on ``problem`` from the starts ``init``."""
+def _no_worse_than_the_starts(problem, init, model, settings, choice: AmplitudeChoice, notes) -> AmplitudeChoice:
+    """The planner's scaled plan, or the best feasible start scaled by the same rule where that is
+    predicted lower (sigma^2 included): the SDP's steps price no sigma^2, so its polish can end
+    above the start it left; with this no planner ends above the best start it was given."""
+    cons, price = problem.constraints, priced(problem, model)
+    best, best_f = None, np.inf
+    for c in init:
+        c = np.clip(np.asarray(c, float).reshape(-1), cons.lb, cons.ub)
+        if cons.violation(c) <= FEASIBLE_TOL and (f := price(c)) < best_f:
+            best, best_f = c, f
+    if best is None or best_f >= choice.trace_gamma:
+        return choice
+    other = choose_amplitude(problem, best, model, settings.validity_amplitudes)
+    if other.trace_gamma >= choice.trace_gamma:
+        return choice
+    notes.append(f"validity_model: the best start, scaled, is predicted lower ({other.trace_gamma:.4g} against "
+                 f"{choice.trace_gamma:.4g}) and is flown instead")
+    return other
+
+
+def _solve(method, problem, init, settings, seed, deadline, sigma2_model=None) -> PlanResult:
+    """Run planner ``method`` on ``problem`` from the starts ``init`` (with a sigma^2 model: the
+    start, the LP's and Frank–Wolfe's steps judged by the sigma^2 a plan will leave)."""
     iters, tol = settings.ccp_max_iters, settings.ccp_tol
-    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver)
+    kw = dict(deadline=deadline, sdp_solver=settings.sdp_solver, sigma2_model=sigma2_model)
     if method == "auto":
-        return _auto(problem, init, iters, tol, seed, deadline)
+        return _auto(problem, init, iters, tol, seed, deadline, sigma2_model)
     if method == "sdp" and settings.sdp_init == "fw":
         # Frank-Wolfe reaches a near-stationary point at LP cost; the SDP then only polishes.
-        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline)
+        start = plan_ccp(problem, "fw", init, None, tol, seed, deadline=deadline, sigma2_model=sigma2_model)
         if start.status == DEADLINE:  # no time for the SDP: Frank-Wolfe's best is the plan
             start.method = "sdp"
             return start
@@ -352,14 +399,15 @@ def _finalise(res: PlanResult, problem: DesignProblem, scaling: Scaling, setting
     )
 
 
-def _auto(problem, init, iters, tol, seed, deadline=None) -> PlanResult:
-    """Frank–Wolfe from the best of the LP plan and the starts: never worse than either."""
-    lp = plan_ccp(problem, "lp", init, iters, tol, seed, deadline=deadline)
+def _auto(problem, init, iters, tol, seed, deadline=None, sigma2_model=None) -> PlanResult:
+    """Frank–Wolfe from the best of the LP plan and the starts: never worse than either (on tr
+    Gamma with the sigma^2 ``sigma2_model`` predicts, when there is one)."""
+    lp = plan_ccp(problem, "lp", init, iters, tol, seed, deadline=deadline, sigma2_model=sigma2_model)
     if lp.status == DEADLINE:  # no time for Frank-Wolfe: the LP's best is the plan
         lp.method = "auto"
         return lp
     cands = list(init) + ([lp.u.reshape(-1)] if lp.ok else [])
-    res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline)
+    res = plan_ccp(problem, "fw", cands, iters, tol, seed, deadline=deadline, sigma2_model=sigma2_model)
     res.method = "auto"
     res.solver_violation = max(res.solver_violation, lp.solver_violation)
     return res

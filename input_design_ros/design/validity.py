@@ -172,6 +172,16 @@ class Sigma2Model:
         ssr = self.ssr + float(np.sum(self.residual_energy(Zn)))
         return max(ssr, 0.0) / dof if dof > 0 else float("inf")
 
+    def gradient(self, Zn: np.ndarray) -> np.ndarray:
+        """(d, H) derivative of :meth:`predict` with respect to the columns Zn (d, H), where the
+        residual sum is positive (the clamp at 0 is flat)."""
+        Zn = np.asarray(Zn, float)
+        dof = self.n * (self.count + Zn.shape[1] - self.d)
+        if dof <= 0:
+            return np.zeros_like(Zn)
+        c2, c4 = self.coef[1:1 + self.d, None], self.coef[1 + self.d:, None]
+        return (2.0 * c2 * Zn + 4.0 * c4 * Zn**3) / dof
+
     def current(self) -> float:
         """sigma^2 of the linear fit of the data so far (no plan): the identified one."""
         return self.predict(np.zeros((self.d, 0)))

@@ -908,3 +908,110 @@ def test_frank_wolfe_whose_lp_the_deadline_stops_says_deadline_and_keeps_its_las
     assert (res.method, res.status) == (criterion, DEADLINE)
     np.testing.assert_allclose(res.u, one.u, atol=1e-12)
     assert len(res.history) == 2
+
+
+# -- with a sigma^2 model (validity_model): issue 22, item 2 ------------------------------------------------------
+
+
+def _growth_model(problem, seed, scale=1.0):
+    """A sigma^2 predictor with random non-negative growth on every regressor's z^2 and z^4."""
+    from input_design_ros.design.validity import Sigma2Model, n_features
+
+    rng = np.random.default_rng(seed)
+    d = problem.n + problem.m
+    coef = scale * rng.uniform(0.0, 1.0, n_features(d)) * problem.sigma2 * problem.n
+    count = 40.0 + d
+    return Sigma2Model(coef, problem.sigma2 * problem.n * (count - d), count, problem.n, d)
+
+
+def _priced_by_hand(problem, model, v):
+    """tr Gamma after v with the model's sigma^2, from its coefficients (not the module's predict)."""
+    Zn = problem.Z0 + problem.E @ v
+    d = Zn.shape[0]
+    c = model.coef
+    resid = Zn.shape[1] * c[0] + np.sum(c[1:1 + d, None] * Zn**2 + c[1 + d:, None] * Zn**4)
+    s2 = (model.ssr + resid) / (model.n * (model.count + Zn.shape[1] - model.d))
+    return s2 * float(np.trace(np.linalg.inv(problem.W_past + Zn @ Zn.T)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_priced_frank_wolfe_follows_the_gradient_of_tr_gamma_with_the_predicted_sigma2(seed):
+    problem = design_problem(seed, H=8)[0]
+    model = _growth_model(problem, seed)
+    value, grad_zn = ccp._criterion(problem, "fw", model)
+    v = _start(problem)
+    Zn = problem.z_new(v)
+    g = np.einsum("at,ati->i", grad_zn(problem.W_past + Zn @ Zn.T, Zn), problem.E)
+    h = 1e-6 * max(1.0, float(np.max(np.abs(v))))
+    for i in (0, problem.nv // 2, problem.nv - 1):
+        e = np.zeros(problem.nv)
+        e[i] = h
+        numeric = (_priced_by_hand(problem, model, v + e) - _priced_by_hand(problem, model, v - e)) / (2 * h)
+        assert g[i] == pytest.approx(numeric, rel=1e-4, abs=1e-12 * abs(_priced_by_hand(problem, model, v)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("method", ["lp", "fw"])
+def test_priced_planners_never_end_above_their_best_start_on_tr_gamma_with_the_predicted_sigma2(seed, method):
+    problem = design_problem(seed, H=10)[0]
+    model = _growth_model(problem, seed, scale=float(np.geomspace(0.01, 100, 6)[seed]))
+    rng = np.random.default_rng(seed)
+    cons = problem.constraints
+    starts = [_start(problem)] + [rng.uniform(cons.lb, cons.ub) for _ in range(3)]
+    res = plan_ccp(problem, method, starts, sigma2_model=model, seed=seed)
+    assert res.ok
+    candidates = starts + [sinusoid_start(problem, np.random.default_rng(seed))]
+    best = min(_priced_by_hand(problem, model, s) for s in candidates if cons.violation(s) <= 1e-7)
+    assert _priced_by_hand(problem, model, res.u.reshape(-1)) <= best * (1 + 1e-9)
+    assert problem.constraints.violation(res.u.reshape(-1)) <= 1e-7
+
+
+def test_the_priced_lp_steps_toward_the_vertex_of_the_whitened_surrogate_over_sigma2(monkeypatch):
+    problem = design_problem(1, H=8)[0]
+    model = _growth_model(problem, 1, scale=0.01)
+    costs = []
+    real = LinearProgram.solve
+
+    def recording(self, cost, deadline=None):
+        costs.append(np.array(cost))
+        return real(self, cost, deadline)
+
+    monkeypatch.setattr(LinearProgram, "solve", recording)
+    v0 = _start(problem)
+    costs.clear()
+    res = ccp._ccp_lp_priced(problem, LazyLP(problem.constraints), v0, 1, 1e-3, time.perf_counter(), None, model)
+    Zn = problem.Z0 + problem.E @ v0
+    d, H = Zn.shape
+    Wi = np.linalg.inv(problem.W_past + Zn @ Zn.T)
+    c = model.coef
+    dof = model.n * (model.count + H - model.d)
+    s2 = (model.ssr + H * c[0] + np.sum(c[1:1 + d, None] * Zn**2 + c[1 + d:, None] * Zn**4)) / dof
+    ds2 = (2 * c[1:1 + d, None] * Zn + 4 * c[1 + d:, None] * Zn**3) / dof
+    # d log sigma^2 - d log tr(W_k^-1 W) at v0, by the chain rule through Zn = Z0 + E v
+    expected = np.einsum("at,ati->i", ds2 / s2 - 2.0 * Wi @ Zn / d, problem.E)
+    np.testing.assert_allclose(costs[0], expected, rtol=1e-9, atol=1e-14)
+    # the step lies on the segment from the start to the LP's vertex and lowers the priced criterion
+    assert _priced_by_hand(problem, model, res.u.reshape(-1)) <= _priced_by_hand(problem, model, v0)
+
+
+def test_with_a_sigma2_model_every_planner_ends_no_worse_than_its_best_start():
+    # auto, lp, fw and sdp, through plan_inputs: the plan's predicted tr Gamma (sigma^2 included)
+    # is at most the best of the starts the planner was given, recomputed here from baseline_inputs
+    from support.design_cases import two_state_fit
+
+    from input_design_ros.design.planner import PlanSettings, baseline_inputs, build_problem
+    from input_design_ros.identification.scaling import Scaling
+
+    fit, stats, X, U = two_state_fit()
+    sc = Scaling.identity(2, 1)
+    settings = PlanSettings(horizon_steps=30, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.full(1, 0.4),
+                            dt=0.1, validity_model="quadratic", starts=("prbs", "random", "multisine"))
+    problem = build_problem(fit, stats.ZZ, sc, X[:, -1], np.zeros(1), settings)
+    for scale in (0.01, 1.0, 30.0):
+        model = _growth_model(problem, 3, scale)
+        best = min(_priced_by_hand(problem, model, baseline_inputs(b, settings, np.zeros(1), 1, 0).reshape(-1))
+                   for b in settings.starts)
+        for method in ("auto", "lp", "fw", "sdp"):
+            plan = plan_inputs(method, fit, stats.ZZ, sc, X[:, -1], np.zeros(1), settings, sigma2_model=model)
+            assert plan.objective <= best * (1 + 1e-6), (method, scale)
+            assert plan.objective == pytest.approx(_priced_by_hand(problem, model, plan.u.reshape(-1)), rel=1e-9)

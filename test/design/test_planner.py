@@ -726,14 +726,28 @@ def test_a_validity_model_at_the_deadline_says_the_plan_is_unscaled():
 
 
 # Found by mutation sample 17 (planner _auto__mutmut_43, _plan__mutmut_176).
-def test_a_validity_model_chooses_among_the_settings_amplitudes_only():
+def test_a_validity_model_chooses_among_the_settings_amplitudes_only(monkeypatch):
+    # every amplitude choice (the plan's, the best start's) gets the settings' list, and the
+    # plan's amplitude is one of them, 1 (as designed) or 0 (held: design/holding.py)
+    from input_design_ros.design import planner as P
+
+    seen = []
+    real = P.choose_amplitude
+
+    def recording(problem, v, model, amplitudes, *args, **kw):
+        seen.append(tuple(amplitudes))
+        return real(problem, v, model, amplitudes, *args, **kw)
+
+    monkeypatch.setattr(P, "choose_amplitude", recording)
     fit, stats, X, U = two_state_fit()
     model = _sigma2_model(X, U)
     for amplitudes in ((0.5,), (0.25,)):
-        plan = plan_inputs("lp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
-                           small_settings(validity_model="quadratic", ccp_max_iters=1,
+        seen.clear()
+        plan = plan_inputs("sdp", fit, stats.ZZ, Scaling.identity(2, 1), X[:, -1], U[:, -1],
+                           small_settings(validity_model="quadratic", ccp_max_iters=1, sdp_init="sinusoid",
                                           validity_amplitudes=amplitudes), sigma2_model=model)
-        assert plan.amplitude == amplitudes[0], (amplitudes, plan.amplitude)
+        assert seen and set(seen) == {amplitudes}
+        assert plan.amplitude in (1.0, amplitudes[0], 0.0), (amplitudes, plan.amplitude)
 
 
 # -- infeasible problems: the fallback plan ------------------------------------------------------------------------
