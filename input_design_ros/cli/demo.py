@@ -28,6 +28,7 @@ from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
+from input_design_ros.loop.streaming import PROMISE_BAND, promise_summary
 from input_design_ros.loop.supervisor import TARGET
 from input_design_ros.nodes.demo_graph import (
     DEMO_OPTIONS,
@@ -399,13 +400,24 @@ def _epoch_line(r: dict) -> str:
 
 
 def _table(epochs: list[dict]) -> str:
-    lines = ["", "| epoch | start (s) | tr Gamma at launch | predicted after | RMSE | solve (s) | late samples |",
-             "|---|---|---|---|---|---|---|"]
+    # what each plan reached: the tr Gamma at the launch two epochs on (loop/streaming.py)
+    at = {int(r.get("epoch", -1)): r.get("trace_gamma", math.nan) for r in epochs}
+    lines = ["", "| epoch | start (s) | tr Gamma at launch | predicted after | holding still | reached | RMSE "
+             "| solve (s) | late samples |", "|---|---|---|---|---|---|---|---|---|"]
     for r in epochs:
-        lines.append(f"| {int(r.get('epoch', -1))} | {r.get('flight_time_s', r['start_s']):.1f} | "
+        e = int(r.get("epoch", -1))
+        reached = at.get(e + 2, math.nan) if e + 1 in at else math.nan
+        lines.append(f"| {e} | {r.get('flight_time_s', r['start_s']):.1f} | "
                      f"{r.get('trace_gamma', math.nan):.3e} | "
-                     f"{r.get('predicted_trace_gamma', math.nan):.3e} | {r.get('rmse', math.nan):.3e} | "
+                     f"{r.get('predicted_trace_gamma', math.nan):.3e} | {r.get('hold_trace_gamma', math.nan):.3e} | "
+                     f"{reached:.3e} | {r.get('rmse', math.nan):.3e} | "
                      f"{r.get('solve_time_s', math.nan):.3f} | {int(r.get('late_samples', 0))} |")
+    promise = promise_summary(epochs)
+    if promise["prediction_ratios"]:
+        lo, hi = PROMISE_BAND
+        lines += ["", f"predicted / reached tr Gamma: median {promise['prediction_ratio_median']:.2f}, "
+                      f"within [{lo}, {hi}] in {promise['prediction_ratio_in_band']:.0%} of "
+                      f"{promise['prediction_ratios']} epochs"]
     return "\n".join(lines)
 
 
@@ -466,6 +478,7 @@ def _summary(monitor, procs, out: Path, wall: float, args, extra: dict) -> dict:
         "target_met_s": _number(planner("target_met_s", math.nan)),
         "stopped_by": str(planner("stopped_by", "duration")),
         "time_to_target_s": _number(planner("time_to_target_s", math.nan)),
+        **promise_summary(monitor.epochs),
         "truth_rmse": _number(planner("truth_rmse", math.nan)),
         "node_deaths": extra["node_deaths"],
         "sim_time_s": sim_s,

@@ -65,7 +65,9 @@ class SupervisedFlight:
     initial_truth_rmse: float
     events: list[dict]
     flight_time_s: float
-    epochs: list[dict]  # per epoch: t_s (its start), status, time_to_target_s, truth_rmse
+    # per epoch: epoch, t_s (its start), status, time_to_target_s, truth_rmse, trace_gamma_at_launch,
+    # predicted_trace_gamma, message, hold_verdict, hold_trace_gamma, predicted_sigma2, amplitude
+    epochs: list[dict]
     X: np.ndarray = field(repr=False)
     U: np.ndarray = field(repr=False)
     excited: np.ndarray = field(repr=False)
@@ -154,9 +156,19 @@ def fly_supervised(params: Mapping[str, Any], duration_s: float, seed: int = 0,
         applied_outside_limits=outside_limits, breach_samples=breach_samples, final_trace_gamma=final[0],
         final_rmse=final[1], final_truth_rmse=final[2], initial_truth_rmse=figures["initial_truth_rmse"],
         events=[e.to_dict() for e in sup.events], flight_time_s=steps * dt,
-        epochs=[{"t_s": sup.flight_time_s(r.start_stamp_ns), "status": r.status,
-                 "time_to_target_s": r.time_to_target_s, "truth_rmse": r.truth_rmse} for r in streamer.records],
+        epochs=[{"epoch": r.epoch, "t_s": sup.flight_time_s(r.start_stamp_ns), "status": r.status,
+                 "time_to_target_s": r.time_to_target_s, "truth_rmse": r.truth_rmse,
+                 "trace_gamma_at_launch": r.trace_gamma_at_launch, "predicted_trace_gamma": r.predicted_trace_gamma,
+                 "message": r.message, **_plan_figures(r.plan)} for r in streamer.records],
         X=np.array(X).T, U=np.array(U).T, excited=np.array(excited, bool))
+
+
+def _plan_figures(plan) -> dict:
+    """What an epoch's plan predicted besides its tr Gamma (normalised units)."""
+    if plan is None:
+        return {}
+    return {"hold_verdict": plan.hold_verdict, "hold_trace_gamma": plan.hold_objective,
+            "predicted_sigma2": plan.predicted_sigma2, "amplitude": plan.amplitude}
 
 
 def _solve_pending(queue, streamer, sup) -> None:

@@ -138,6 +138,7 @@ def run_single(scenario: Scenario, run: int, seed: int, methods: tuple[str, ...]
         row = {"run": run, "seed": seed, "method": method, "status": plan.status,
                "feasible": plan.feasible, "solve_time_s": plan.solve_time_s,
                "iterations": plan.iterations, "predicted": est.fit.n * plan.objective,
+               "hold_verdict": plan.hold_verdict,
                "initial_objective": est.trace_cov,
                "initial_rmse_truth": truth_rmse(est.fit, scaling, truth),
                "max_abs_state_dev": np.max(np.abs(x_dev)),

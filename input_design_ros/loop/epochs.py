@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from input_design_ros.design.holding import KEPT
 from input_design_ros.design.planner import Plan, PlanSettings
 from input_design_ros.identification.least_squares import LeastSquaresFit
 from input_design_ros.identification.scaling import Scaling
@@ -44,6 +45,7 @@ class EpochResult:
     sigma2: float = float("nan")  # re-estimated after the epoch (normalised)
     amplitude: float = 1.0  # validity_model: the plan's mean amplitude kept (1 = as optimised)
     predicted_sigma2: float = float("nan")  # validity_model: the sigma^2 the plan predicted
+    hold_verdict: str = KEPT  # design/holding.py: kept, shrunk or held against holding still
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -129,7 +131,8 @@ def run_epochs(plant: Plant, X0: np.ndarray, U0: np.ndarray, settings: PlanSetti
         rec = EpochResult(e, int(est.samples), est.samples * plant.dt, plan.objective,
                           est.trace_gamma, est.trace_cov, est.rmse,
                           truth_rmse(est.fit, est.scaling, truth), solve, plan.status, plan.iterations,
-                          sigma2=est.sigma2, amplitude=plan.amplitude, predicted_sigma2=plan.predicted_sigma2)
+                          sigma2=est.sigma2, amplitude=plan.amplitude, predicted_sigma2=plan.predicted_sigma2,
+                          hold_verdict=plan.hold_verdict)
         run.records.append(rec)
         run.estimates.append(est)
         run.plans.append(plan)

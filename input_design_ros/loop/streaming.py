@@ -113,6 +113,41 @@ class StreamedEpoch:
         return {k: v for k, v in self.__dict__.items() if k != "plan"}
 
 
+# What a promise is held to: predicted / reached tr Gamma inside this band (issue 22's).
+PROMISE_BAND = (0.67, 1.5)
+
+
+def prediction_ratios(epochs: list[dict]) -> list[float]:
+    """Predicted / reached tr Gamma per epoch, from records with ``epoch``, ``predicted_trace_gamma``
+    and the tr Gamma at launch (``trace_gamma_at_launch`` or, as the planner publishes it,
+    ``trace_gamma``).  Epoch e's plan flies from epoch e+1's launch to epoch e+2's (each plan is
+    launched one epoch ahead), so what it reached is the tr Gamma at e+2's launch; epochs without
+    that record (the last two, or after a re-arm) have no ratio."""
+    def launch(r):
+        return float(r.get("trace_gamma_at_launch", r.get("trace_gamma", float("nan"))))
+
+    by_epoch = {int(r["epoch"]): r for r in epochs if "epoch" in r}
+    out = []
+    for e, r in sorted(by_epoch.items()):
+        later = by_epoch.get(e + 2)
+        if later is None or e + 1 not in by_epoch:
+            continue
+        p, reached = float(r.get("predicted_trace_gamma", float("nan"))), launch(later)
+        if np.isfinite(p) and np.isfinite(reached) and reached > 0:
+            out.append(p / reached)
+    return out
+
+
+def promise_summary(epochs: list[dict]) -> dict:
+    """Median predicted / reached tr Gamma, the share of epochs inside :data:`PROMISE_BAND`, and how
+    many ratios there were."""
+    r = np.asarray(prediction_ratios(epochs), float)
+    lo, hi = PROMISE_BAND
+    return {"prediction_ratio_median": float(np.median(r)) if r.size else float("nan"),
+            "prediction_ratio_in_band": float(np.mean((r >= lo) & (r <= hi))) if r.size else float("nan"),
+            "prediction_ratios": int(r.size)}
+
+
 def epoch_settings(settings: PlanSettings, lockstep: bool) -> PlanSettings:
     """The settings every streamed solve uses: ``deadline_s`` derived from the epoch when unset
     (real time only; see the module docstring)."""

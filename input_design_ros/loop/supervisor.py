@@ -41,6 +41,7 @@ import numpy as np
 
 from input_design_ros.design import slew
 from input_design_ros.design.feedback import Feedback, perturbation
+from input_design_ros.design.holding import HELD
 from input_design_ros.identification.pairing import Settled
 
 from .envelope import Breach, FlightEnvelope
@@ -198,8 +199,8 @@ class FlightSupervisor:
         x = np.asarray(x0, float)
         X, U = [x], []
         for t in range(plan.u.shape[0]):
-            # A failed plan is flown as no perturbation (_shape): the controller alone.
-            u = plan.u[t] - K @ (x - plan.x[t]) if plan.feasible else self.settings.feedback.command(x)
+            # A failed or held plan is flown as no perturbation (_shape): the controller alone.
+            u = plan.u[t] - K @ (x - plan.x[t]) if plan.excites else self.settings.feedback.command(x)
             x = sc.x_data(fit.A @ sc.x(x) + fit.B @ sc.u(u))
             X.append(x)
             U.append(u)
@@ -441,7 +442,9 @@ class FlightSupervisor:
     def _score_epoch(self, st: Settled, reply: Reply) -> Reply:
         record = reply.started
         s = self.settings
-        bad = (not record.feasible) or record.late_samples > 0
+        # holding still because every design was predicted worse is a choice, not a failure
+        held = record.plan is not None and record.plan.hold_verdict == HELD
+        bad = (not record.feasible and not held) or record.late_samples > 0
         self._failed_run = self._failed_run + 1 if bad else 0
         if s.failed_epochs and self._failed_run >= s.failed_epochs and self.excitation_on:
             self._abort(AbortEvent(FAILED_PLANS, st.stamp_ns, self.flight_time_s(st.stamp_ns),
@@ -484,9 +487,9 @@ class FlightSupervisor:
             if self._shrink_epoch != epoch:
                 self._shrink, self._shrink_epoch = 1.0, epoch
             u_plan = reply.u
-            # Additive: a failed plan (the hold plan) is no perturbation, the controller flies.
+            # Additive: a failed or held plan (the hold plan) is no perturbation, the controller flies.
             du = (perturbation(s.feedback, plan.u[idx:], plan.x[idx:])
-                  if s.excitation == ADDITIVE and plan.feasible else None)
+                  if s.excitation == ADDITIVE and plan.excites else None)
             if s.envelope is not None and s.predict_steps > 0:
                 if not self._predict_ok(st, plan, idx, du):
                     self._abort_predicted(st)

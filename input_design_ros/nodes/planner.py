@@ -192,7 +192,9 @@ class Planner(Node):
                    "predicted_trace_gamma": record.predicted_trace_gamma,
                    "trace_gamma": record.trace_gamma_at_launch, "rmse": record.rmse_at_launch,
                    "samples": record.samples_at_launch, "late_samples": record.late_samples,
-                   "time_to_target_s": record.time_to_target_s, "truth_rmse": record.truth_rmse}
+                   "time_to_target_s": record.time_to_target_s, "truth_rmse": record.truth_rmse,
+                   # design/holding.py: the hold's predicted tr Gamma and the share of the plan flown
+                   "hold_trace_gamma": plan.hold_objective, "amplitude": plan.amplitude}
         self.pub_epoch.publish(M.figures(record.start_stamp_ns, figures))
         self._publish_diagnostics()
         late = f", {record.late_samples} samples late" if record.late_samples else ""

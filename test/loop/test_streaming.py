@@ -315,3 +315,21 @@ def test_a_next_plan_counts_the_epoch_in_flight():
         assert X.shape == (4, H) and U.shape == (2, H)
         np.testing.assert_array_equal(U.T, request.warm_start)  # warm started from the plan in flight
         assert X[:, 0].shape == request.x0.shape  # from the measured state at the flying plan's start
+
+
+def test_a_plans_promise_is_judged_at_the_launch_two_epochs_on():
+    # plan e flies from e+1's launch to e+2's: its reached tr Gamma is e+2's at launch; a gap in
+    # the epochs (a re-arm) or the last two epochs have none
+    from input_design_ros.loop.streaming import PROMISE_BAND, prediction_ratios, promise_summary
+
+    recs = [{"epoch": e, "predicted_trace_gamma": p, "trace_gamma": g}
+            for e, p, g in [(0, 4.0, 10.0), (1, 3.0, 9.0), (2, 2.0, 5.0), (3, 1.0, 2.0), (5, 1.0, 1.0),
+                            (6, 9.0, 1.0), (7, 1.0, 0.5)]]
+    assert prediction_ratios(recs) == [4.0 / 5.0, 3.0 / 2.0, 1.0 / 0.5]
+    out = promise_summary(recs)
+    assert out["prediction_ratios"] == 3 and out["prediction_ratio_median"] == pytest.approx(1.5)
+    assert PROMISE_BAND == (0.67, 1.5) and out["prediction_ratio_in_band"] == pytest.approx(2 / 3)
+    named = [{("trace_gamma_at_launch" if k == "trace_gamma" else k): v for k, v in r.items()}
+             for r in recs]  # the streamer's own name
+    assert prediction_ratios(named) == prediction_ratios(recs)
+    assert promise_summary([])["prediction_ratios"] == 0

@@ -177,3 +177,24 @@ def test_additive_needs_a_state_model(unstable):
 
     with pytest.raises(ConfigError, match="least-squares"):
         fly_supervised(dict(unstable, excitation="additive", model="dmdc"), 5.0)
+
+
+@pytest.mark.slow
+def test_holding_still_by_choice_is_not_a_failed_plan(example, monkeypatch):
+    # every plan comes back held (design/holding.py: predicted worse than holding the last input), and
+    # the hold breaks the plan's own constraints: neither counts toward abort.failed_epochs
+    from input_design_ros.design.holding import HELD
+    from input_design_ros.loop.session import IdentificationSession
+
+    real = IdentificationSession.plan
+
+    def held(self, *args, **kw):
+        plan = real(self, *args, **kw)
+        plan.u[:] = plan.u[0]
+        plan.hold_verdict, plan.feasible = HELD, False
+        return plan
+
+    monkeypatch.setattr(IdentificationSession, "plan", held)
+    f = fly_supervised(dict(example, **{"abort.failed_epochs": 2}), 20.0)
+    assert len(f.epochs) >= 3 and all(e["hold_verdict"] == HELD for e in f.epochs)
+    assert f.events == [] and f.figures["stopped_by"] != S.BY_ABORT
