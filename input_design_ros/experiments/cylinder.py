@@ -1,7 +1,8 @@
 """The paper's cylinder experiment (Section V.A, Fig. 3): DMDc, then designed rotations.
 
 One run: from the cached spun-up wake, fly the paper's initial forcing
-``theta(t) = 8 pi sin(0.125 t)`` (angle [rad], t in convective units) for
+``theta(t) = 8 pi sin(0.125 t + phase)`` (angle [rad], t in convective units; the phase per run's
+seed, :func:`forcing_phase`, 0 for seed 0) for
 ``initial_flight.seconds`` convective units; reduce the vorticity snapshots by DMDc (energy
 0.9, as the paper); every method plans the next ``horizon_steps`` rotation angles in the
 reduced coordinates (the same :class:`~input_design_ros.loop.session.IdentificationSession` and
@@ -38,9 +39,16 @@ TEST_AMPLITUDE = math.pi  # rad, the common test input's swing about each method
 TEST_PERIOD = 10.0  # convective units
 
 
-def paper_forcing(t: np.ndarray) -> np.ndarray:
-    """theta(t) = 8 pi sin(0.125 t) [rad], t in convective time units."""
-    return 8.0 * math.pi * np.sin(0.125 * np.asarray(t, float))
+def paper_forcing(t: np.ndarray, phase: float = 0.0) -> np.ndarray:
+    """theta(t) = 8 pi sin(0.125 t + phase) [rad], t in convective time units."""
+    return 8.0 * math.pi * np.sin(0.125 * np.asarray(t, float) + phase)
+
+
+def forcing_phase(seed: int) -> float:
+    """The initial forcing's phase [rad] for a run's seed: 0 (the paper's) for seed 0, then the
+    golden-ratio sequence round the circle, so runs differ in their initial data (the flow is
+    deterministic: without it they would differ only in the planners' seeds)."""
+    return 2.0 * math.pi * ((seed * (math.sqrt(5.0) - 1.0) / 2.0) % 1.0)
 
 
 def test_input(u_last: float, steps: int, dt: float, lo: float, hi: float) -> np.ndarray:
@@ -60,9 +68,11 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
     dt = plant.dt
     seconds = float(scenario.params.get("initial_flight.seconds", default("initial_flight.seconds")))
     k0 = int(round(seconds / dt))
-    x0 = plant.reset(seed)
+    phase = forcing_phase(seed)
+    # the body starts at the forcing's angle (the flow sees only its rate), so no turn to reach it
+    x0 = plant.reset(seed, theta=float(paper_forcing(0.0, phase)))
     t_fly = time.perf_counter()
-    Xf, U0 = fly(plant, paper_forcing(dt * np.arange(1, k0 + 1))[:, None])
+    Xf, U0 = fly(plant, paper_forcing(dt * np.arange(1, k0 + 1), phase)[:, None])
     X0 = np.hstack([x0[:, None], Xf])
     del Xf
     flow_s = time.perf_counter() - t_fly
@@ -73,10 +83,12 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
     dmdc_s = time.perf_counter() - t0
     Xr = model.project(X0)
     names = tuple(f"mode{i}" for i in range(model.r))
-    reduced = SessionSettings(names, tuple(plant.control_names), dt, offset="none", max_kept=0)
+    settings = dataclasses.replace(plan_settings(scenario.params, names, plant.control_names, dt=dt), seed=seed)
+    # validity_model: the session keeps the quadratic residual statistics of the reduced model
+    reduced = SessionSettings(names, tuple(plant.control_names), dt, offset="none", max_kept=0,
+                              quadratic_stats=settings.validity_model != "off")
     session = IdentificationSession.from_data(Xr, U0, reduced)
     est = session.estimate()
-    settings = dataclasses.replace(plan_settings(scenario.params, names, plant.control_names, dt=dt), seed=seed)
     steps_ahead = int(round(PREDICT_UNITS / dt))
     rows = []
     for method in methods:
@@ -111,7 +123,7 @@ def run_cylinder(scenario, run: int, seed: int, methods: tuple[str, ...], figure
                "prediction_error_initial_model": _relative_error(pred0, Xt),
                "prediction_error_persistence": _relative_error(np.repeat(x_end[:, None], steps_ahead, 1), Xt),
                "r": model.r, "p": model.p, "r_refit": refit.r, "n": int(X0.shape[0]),
-               "initial_samples": k0, "dmdc_s": dmdc_s, "dmdc_solver": solver,
+               "initial_samples": k0, "phase": phase, "dmdc_s": dmdc_s, "dmdc_solver": solver,
                "plant_clamped": bool(np.any(Up != plan.u.T)),
                "u0": U0[0].tolist(), "u": Up.T.tolist()}
         if figures:

@@ -142,11 +142,12 @@ class CylinderPlant:
         self.x_trim = self.x.copy()
 
     # -- the plant ------------------------------------------------------------------------
-    def reset(self, seed: int | None = None) -> np.ndarray:
-        """Back to the cached spun-up flow, angle 0; returns its vorticity (n,)."""
+    def reset(self, seed: int | None = None, theta: float = 0.0) -> np.ndarray:
+        """Back to the cached spun-up flow with the body at angle ``theta`` [rad] (the flow sees
+        only the angle's rate: a circle turned is the same circle); returns its vorticity (n,)."""
         self._lbm.set_pdfs(self._spun_up)
-        self.theta = 0.0
-        self.last_u = np.zeros(1)
+        self.theta = float(theta)
+        self.last_u = np.array([self.theta])
         self.last_clamped = False
         self.x = self.vorticity()
         return self.x.copy()

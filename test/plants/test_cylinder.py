@@ -87,6 +87,17 @@ def test_commands_are_clamped_to_the_angle_and_rate_limits(plant):
 
 
 @pytest.mark.slow
+def test_the_starting_angle_is_invisible_to_the_flow(plant):
+    """reset(theta=...) turns the body only: the flow sees the angle's rate, so the same turns
+    from another starting angle give the same vorticity (the experiment's forcing phase)."""
+    x0 = plant.reset()
+    a = [plant.step([0.1 * k]) for k in range(1, 4)]
+    assert np.array_equal(plant.reset(theta=5.0), x0) and plant.last_u[0] == 5.0
+    b = [plant.step([5.0 + 0.1 * k]) for k in range(1, 4)]
+    np.testing.assert_allclose(np.array(b), np.array(a), rtol=0, atol=1e-9 * np.max(np.abs(a)))
+
+
+@pytest.mark.slow
 def test_restore_replays_the_flow_exactly(plant):
     plant.reset()
     plant.step([0.2])
