@@ -19,6 +19,10 @@
     u_min: [-25.132741228718345]
     u_max: [25.132741228718345]
     delta_max: [0.3141592653589793]  # rad per sample: the initial forcing's fastest turn (pi U)
+    # the planners turn at most 0.05 rad per sample (wall speed U/2; the baselines keep delta_max):
+    # the flow sees only the angle's rate, and plans at the full rate throughout left the reduced
+    # model's sigma^2 6-27x the initial one (docs/experiments.md, the cylinder wake)
+    validity_delta_max: [0.05]
     f_max_hz: 0.15           # multisine band top [1/unit]: past the wake's shedding, ~0.13 per unit
     method: sdp
     seed: 0

@@ -273,6 +273,9 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
     amplitudes = tuple(float(a) for a in np.atleast_1d(_get(params, "validity_amplitudes")))
     if not amplitudes or any(not 0.0 <= a <= 1.0 for a in amplitudes):
         raise ConfigError(f"validity_amplitudes must lie in [0, 1], got {params.get('validity_amplitudes')!r}")
+    validity_delta = _vector(params, "validity_delta_max", m)
+    if validity_delta is not None and np.any(validity_delta < 0):
+        raise ConfigError(f"validity_delta_max must be >= 0 (0 holds that input), got {params['validity_delta_max']!r}")
     u_amplitude = _vector(params, "u_amplitude", m)
     if u_amplitude is not None and np.any(u_amplitude < 0):
         raise ConfigError(f"u_amplitude must be >= 0, got {params['u_amplitude']!r}")
@@ -302,7 +305,7 @@ def plan_settings(params: Mapping[str, Any], state_names: Sequence[str], control
         deadline_s=_get(params, "deadline_s"), sdp_solver=_get(params, "sdp_solver"),
         validity_model=_get(params, "validity_model"), validity_amplitudes=amplitudes,
         validity_buildup=_get(params, "validity_buildup"),
-        validity_significance=_get(params, "validity_significance"),
+        validity_significance=_get(params, "validity_significance"), validity_delta_max=validity_delta,
     )
 
 

@@ -156,6 +156,9 @@ PARAMETERS: tuple[Param, ...] = (
     _p("validity_significance", DOUBLE, 0.0, "validity_model: > 0 counts the residual's growth only when its "
        "terms are jointly significant at this level (0.003: 3 sigma; keeps a near-linear plant's plans whole, "
        "but on the C172 loses most of the gain); 0 = as estimated", _PLAN, minimum=0.0, maximum=1.0),
+    _p("validity_delta_max", DOUBLES, None, "the planners' own slew limit per step and input, data units, "
+       "within delta_max: the rate where the model holds (a field driven by the input's rate, e.g. the "
+       "cylinder wake); the baselines keep delta_max; unset = delta_max", _PLAN),
     _p("beta", DOUBLE, 1.96, "state bounds tightened by beta x predicted state std", _PLAN, minimum=0.0),
     _p("trim_return", STRINGS, [], "states that must end each plan near x_trim", _PLAN),
     _p("trim_return_tol", DOUBLES, [0.0], "tolerance per trim_return state, data units", _PLAN),

@@ -29,6 +29,7 @@ PLAN_FIELDS = {
     "sdp_solver": ("sdp_solver", None), "validity_model": ("validity_model", None),
     "validity_amplitudes": ("validity_amplitudes", tuple), "validity_buildup": ("validity_buildup", None),
     "validity_significance": ("validity_significance", None), "feedback_gain": ("feedback_gain", None),
+    "validity_delta_max": ("validity_delta_max", None),
 }
 SESSION_FIELDS = {
     "x_trim": ("x_trim", None), "u_trim": ("u_trim", None), "offset": ("scaling.offset", None),

@@ -67,6 +67,9 @@ class PlanSettings:
     states go further from trim than this many times the furthest seen are not tried (the
     flight-test build-up; the quiet plan always is).  validity_significance > 0: the residual's
     growth counts only if significant at this level (0: always, as estimated).
+    validity_delta_max (m,): the planners' own slew limit, data units (the smaller of it and
+    delta_max per input): the rate where the model holds (:func:`planner_settings`); the
+    baselines keep delta_max.  None: delta_max.
     """
 
     horizon_steps: int
@@ -102,6 +105,7 @@ class PlanSettings:
     validity_amplitudes: tuple[float, ...] = AMPLITUDES
     validity_buildup: float = default("validity_buildup")
     validity_significance: float = default("validity_significance")
+    validity_delta_max: np.ndarray | None = default("validity_delta_max")
     # Additive excitation: the vehicle's controller gain K (m, n) on state deviations, data units.
     # The predicted states' spread (the beta-sigma margins) then grows by A - B K, not by A.
     feedback_gain: np.ndarray | None = None
@@ -222,6 +226,20 @@ def baseline_inputs(method: str, problem_settings: PlanSettings, u_prev: np.ndar
     raise ValueError(f"unknown baseline {method!r}")
 
 
+def planner_settings(method: str, settings: PlanSettings) -> PlanSettings:
+    """The settings a planner (not a baseline) plans under: with ``validity_delta_max`` its slew
+    limit is the smaller of that and ``delta_max`` per input.  The one-step model's residual can
+    grow with the input's *rate* where a variance law in the regressors cannot see it: the
+    cylinder wake sees only the angle's rate, its initial data turn at full rate only briefly,
+    and plans at the slew limit throughout left a sigma^2 6-27x the initial one
+    (docs/experiments.md, the cylinder wake).  The starts are drawn within it too."""
+    if method not in PLANNERS or settings.validity_delta_max is None:
+        return settings
+    tight = np.minimum(np.asarray(settings.delta_max, float),
+                       np.broadcast_to(np.asarray(settings.validity_delta_max, float), np.shape(settings.delta_max)))
+    return dataclasses.replace(settings, delta_max=tight)
+
+
 def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: Scaling,
                 x0: np.ndarray, u_prev: np.ndarray, settings: PlanSettings,
                 warm_start: np.ndarray | None = None, sigma2_model: Sigma2Model | None = None) -> Plan:
@@ -240,6 +258,7 @@ def plan_inputs(method: str, fit: LeastSquaresFit, W_past: np.ndarray, scaling: 
     t0 = time.perf_counter()
     with one_blas_thread():
         try:
+            settings = planner_settings(method, settings)
             return _plan(method, fit, W_past, scaling, x0, u_prev, settings, warm_start, sigma2_model)
         except (ValueError, np.linalg.LinAlgError) as exc:  # NaN/inf or sizes in data or settings
             return _invalid_plan(method, settings, x0, u_prev, fit.m, f"{type(exc).__name__}: {exc}", t0)

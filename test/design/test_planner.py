@@ -146,6 +146,39 @@ def test_pinned_control_is_held():
             np.testing.assert_array_equal(plan.u[:, 0], 0.0)
 
 
+def test_validity_delta_max_slows_the_planners_and_leaves_the_baselines_alone():
+    """validity_delta_max is the planners' own slew limit (the rate where the model holds); the
+    baselines keep delta_max, and the config reads it per control."""
+    from input_design_ros.config import plan_settings
+
+    fit, stats, scaling, X, U, settings, _ = random_case(9, state_bounds=False)
+    m = fit.m
+    slow = 0.25 * np.asarray(settings.delta_max, float)
+    tight = dataclasses.replace(settings, validity_delta_max=slow)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for method in ("sdp", "lp", "auto"):
+            plan = plan_inputs(method, fit, stats.ZZ, scaling, X[:, -1], U[:, -1], tight)
+            assert plan.feasible
+            steps = np.abs(np.diff(np.vstack([U[:, -1], plan.u]), axis=0))
+            assert np.all(steps <= slow + 1e-12)
+            free = plan_inputs(method, fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings)
+            assert np.max(np.abs(np.diff(free.u, axis=0))) > np.max(slow) + 1e-9  # it did bind
+        for method in ("multisine", "prbs"):
+            np.testing.assert_array_equal(plan_inputs(method, fit, stats.ZZ, scaling, X[:, -1], U[:, -1], tight).u,
+                                          plan_inputs(method, fit, stats.ZZ, scaling, X[:, -1], U[:, -1], settings).u)
+    s = plan_settings({"dt": 0.1, "horizon_steps": 10, "u_min": [-1.0] * m, "u_max": [1.0] * m,
+                       "f_max_hz": 2.0, "validity_delta_max": [0.05] * m},
+                      [f"x{i}" for i in range(fit.n)], [f"u{j}" for j in range(m)])
+    np.testing.assert_array_equal(s.validity_delta_max, 0.05)
+    assert planner.planner_settings("sdp", s).delta_max.tolist() == [min(0.05, d) for d in s.delta_max]
+    assert planner.planner_settings("multisine", s) is s
+    with pytest.raises(ValueError, match="validity_delta_max"):
+        plan_settings({"dt": 0.1, "horizon_steps": 10, "u_min": [-1.0] * m, "u_max": [1.0] * m,
+                       "f_max_hz": 2.0, "validity_delta_max": [-1.0] * m},
+                      [f"x{i}" for i in range(fit.n)], [f"u{j}" for j in range(m)])
+
+
 # -- plans and their quality ---------------------------------------------------------------------------------------
 
 def test_predicted_states_follow_the_model():

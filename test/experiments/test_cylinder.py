@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from support.cylinder import quick_cylinder
 
+from input_design_ros.experiments.cylinder import forcing_phase, paper_forcing
 from input_design_ros.reports.cylinder import QUICK
 
 pytest.importorskip("lbmpy")
@@ -40,11 +41,23 @@ def test_quick_experiment_plans_in_reduced_coordinates_and_flies_the_plans(workd
         assert r["status"] == "optimal" and np.isfinite(r["objective"]) and r["objective"] > 0
         assert np.isfinite(r["prediction_error"]) and len(r["u"]) == QUICK["horizon_steps"]
         assert np.all(np.abs(np.diff(np.asarray(r["u"])[:, 0])) <= math.pi * 0.1 + 1e-9)  # delta_max
-    # the SDP minimises the predicted objective; the random sequence is feasible for it
-    assert by["sdp"]["predicted"] <= by["random"]["predicted"] * (1 + 1e-6)
+    # the planners keep validity_delta_max (config/cylinder.yaml), the baselines delta_max
+    assert np.all(np.abs(np.diff(np.asarray(by["sdp"]["u"])[:, 0])) <= 0.05 + 1e-9)
+    assert by["sdp"]["phase"] == 0.0  # seed 0: the paper's forcing
     for png in ("cylinder_inputs.png", "cylinder_prediction.png"):
         assert (out / png).stat().st_size > 10_000
     # `report DIR` re-summarises the folder to the same numbers
     assert main(["report", str(out), "--json"]) == 0
     again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert again["methods"] == summary["methods"]
+
+
+def test_runs_differ_in_the_initial_forcing_s_phase():
+    """Seed 0 flies the paper's forcing; other seeds spread round the circle, so runs differ in
+    their initial data (the flow itself is deterministic)."""
+    assert forcing_phase(0) == 0.0
+    phases = [forcing_phase(s) for s in range(1, 8)]
+    assert all(0.0 < p < 2 * math.pi for p in phases) and len({round(p, 6) for p in phases}) == 7
+    t = np.linspace(0.0, 50.0, 11)
+    np.testing.assert_allclose(paper_forcing(t), 8 * math.pi * np.sin(0.125 * t))
+    np.testing.assert_allclose(paper_forcing(t, 1.0), 8 * math.pi * np.sin(0.125 * t + 1.0))
