@@ -18,7 +18,7 @@ The map, one layer per line from the top; a module imports only from the layers 
                        ``stop_rules``; ``command_gate`` and ``vehicle`` (a vehicle's side)
 - ``design/``          the plan: ``problem``, ``planner`` (entry point), ``ccp``, ``trace_inverse_ipm``,
                        ``solvers``, ``baselines``, ``flight_inputs`` (chirps, 3-2-1-1, doublets), ``slew`` (the
-                       slew rule), ``bounds``, ``validity``, ``status``,
+                       slew rule), ``bounds``, ``validity``, ``holding`` (never worse than holding still), ``status``,
                        ``feedback`` (a plan as a perturbation on top of the vehicle's controller)
 - ``identification/``  least squares, online statistics, scaling, DMDc, streaming DMDc, the pairing rule, data
                        files, frequency responses (H1, coherence), held-out validation (fit, whiteness)

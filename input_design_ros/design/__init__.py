@@ -9,6 +9,6 @@
   engineers fly (linear and logarithmic chirps, 3-2-1-1s, doublets); ``slew``: the slew rule and
   the one-command limit check every path uses; ``arguments``: their argument checks;
 - ``bounds``: bounds from the data's envelope and about a plan's start; ``validity``: the sigma^2 a
-  plan will cost (``validity_model``);
+  plan will cost (``validity_model``); ``holding``: no plan predicted worse than holding still;
 - ``status``: the plan statuses as named constants, and their groups.
 """

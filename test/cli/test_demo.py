@@ -22,9 +22,14 @@ def test_fast_linear_demo_summary_bag_and_report(ros_env, tmp_path):
     for key in ("epochs", "final_trace_gamma", "final_rmse", "solve_time_median_s", "solve_time_max_s",
                 "commands_sent", "commands_outside_limits", "watchdog_takeovers", "samples_rejected",
                 "envelope_breaches", "envelope_aborts", "abort_latency_samples_max", "stopped_by",
-                "time_to_target_s", "truth_rmse", "excitation_outside_envelope", "aborts", "node_deaths"):
+                "time_to_target_s", "truth_rmse", "excitation_outside_envelope", "aborts", "node_deaths",
+                "prediction_ratio_median", "prediction_ratio_in_band", "prediction_ratios"):
         assert key in summary, key
     assert summary["epochs"] >= 4 and summary["commands_sent"] > 100
+    # every plan but the last two is judged where it is reached (loop/streaming.py prediction_ratios)
+    assert summary["prediction_ratios"] == summary["epochs"] - 2
+    assert 0.0 <= summary["prediction_ratio_in_band"] <= 1.0 and summary["prediction_ratio_median"] > 0
+    assert all(e["hold_trace_gamma"] > 0 and 0.0 <= e["amplitude"] <= 1.0 for e in summary["epoch_figures"])
     assert summary["commands_outside_limits"] == 0 and summary["watchdog_takeovers"] == 0
     assert summary["samples_rejected"] == 0 and summary["final_samples"] == 200
     assert summary["exit_codes"] == {"recorder": 0, "identifier": 0, "planner": 0, "sim_bridge": 0}
