@@ -324,6 +324,19 @@ def priced(problem: DesignProblem, model: Sigma2Model) -> Callable[[np.ndarray],
     return lambda v: trace_gamma(problem.information(v), model.predict(problem.z_new(v)))
 
 
+def _lp_vertex(problem, lp, cost, deadline):
+    """(stop, vertex, violation) of the LP for ``cost``: vertex None when the solve gave none
+    (``stop`` DEADLINE if the deadline cut it) or when HiGHS left its tolerance (every iterate so
+    far is feasible: the loop keeps it)."""
+    st, s_vertex = lp.solve(cost, deadline)
+    if s_vertex is None:
+        return (DEADLINE if st == DEADLINE else None), None, 0.0
+    viol = problem.constraints.violation(s_vertex)
+    if viol > FEAS_TOL:
+        return None, None, viol
+    return None, s_vertex, viol
+
+
 def _ccp_lp_priced(problem, lp, v, max_iters, tol, t0, deadline, model) -> PlanResult:
     """The LP surrogate made validity-aware (``validity_model``).  The paper's surrogate of tr W^-1
     is ``max tr W_hat``; this one is the linearised log of ``sigma^2 / tr(W_k^-1 W)``:
@@ -358,13 +371,9 @@ def _ccp_lp_priced(problem, lp, v, max_iters, tol, t0, deadline, model) -> PlanR
         gain = 2.0 * np.einsum("at,ati->i", Wi @ Zn, problem.E) / Wi.shape[0]  # of log tr(W_k^-1 W)
         s2 = model.predict(Zn)
         cost = np.einsum("at,ati->i", model.gradient(Zn), problem.E) / s2 if s2 > 0 else 0.0  # of log sigma^2
-        st, s_vertex = lp.solve(cost - gain, deadline)
+        stop, s_vertex, viol = _lp_vertex(problem, lp, cost - gain, deadline)
         if s_vertex is None:
-            if st == DEADLINE:
-                status = DEADLINE
-            break
-        viol = problem.constraints.violation(s_vertex)
-        if viol > FEAS_TOL:
+            status = stop or status
             break
         worst = max(worst, viol)
         direction = s_vertex - v
@@ -423,13 +432,9 @@ def frank_wolfe(problem, lp, v, max_iters, tol, t0, criterion="fw", deadline=Non
             status, it = DEADLINE, it - 1
             break
         g = np.einsum("at,ati->i", grad_zn(W, Zn), problem.E)
-        st, s_vertex = lp.solve(g, deadline)
+        stop, s_vertex, viol = _lp_vertex(problem, lp, g, deadline)
         if s_vertex is None:
-            if st == DEADLINE:
-                status = DEADLINE
-            break
-        viol = problem.constraints.violation(s_vertex)
-        if viol > FEAS_TOL:  # HiGHS outside its tolerance: every iterate so far is feasible
+            status = stop or status
             break
         worst = max(worst, viol)
         direction = s_vertex - v
