@@ -198,3 +198,29 @@ def test_holding_still_by_choice_is_not_a_failed_plan(example, monkeypatch):
     f = fly_supervised(dict(example, **{"abort.failed_epochs": 2}), 20.0)
     assert len(f.epochs) >= 3 and all(e["hold_verdict"] == HELD for e in f.epochs)
     assert f.events == [] and f.figures["stopped_by"] != S.BY_ABORT
+
+
+@pytest.mark.slow
+def test_over_the_vehicles_controller_a_held_plan_is_no_perturbation(unstable, monkeypatch):
+    # additive excitation with every plan held (design/holding.py): the vehicle flies exactly what its
+    # controller flies with the excitation off; the same plans not held do perturb it
+    from input_design_ros.design.holding import HELD
+    from input_design_ros.loop.session import IdentificationSession
+
+    p = dict(unstable, excitation="additive")
+    off = fly_supervised(dict(p, enabled=False), 30.0)
+    flown = fly_supervised(p, 30.0)
+    real = IdentificationSession.plan
+
+    def held(self, *args, **kw):
+        plan = real(self, *args, **kw)
+        plan.u[:] = plan.u[0]
+        plan.hold_verdict = HELD
+        return plan
+
+    monkeypatch.setattr(IdentificationSession, "plan", held)
+    f = fly_supervised(p, 30.0)
+    assert f.epochs and all(e["hold_verdict"] == HELD for e in f.epochs)
+    np.testing.assert_array_equal(f.X, off.X)
+    np.testing.assert_array_equal(f.U, off.U)
+    assert np.abs(flown.X - off.X).max() > 0.1
