@@ -1015,3 +1015,5 @@ def test_with_a_sigma2_model_every_planner_ends_no_worse_than_its_best_start():
             plan = plan_inputs(method, fit, stats.ZZ, sc, X[:, -1], np.zeros(1), settings, sigma2_model=model)
             assert plan.objective <= best * (1 + 1e-6), (method, scale)
             assert plan.objective == pytest.approx(_priced_by_hand(problem, model, plan.u.reshape(-1)), rel=1e-9)
+            if (method, scale) == ("sdp", 0.01):  # its unpriced polish ended above the start: it says so
+                assert "the best start, scaled, is predicted lower" in plan.message
