@@ -29,6 +29,7 @@ keeps the amplitude whose ``sigma2_pred tr (W + Zn Zn^T)^-1`` is smallest
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,6 +182,15 @@ class Sigma2Model:
             return np.zeros_like(Zn)
         c2, c4 = self.coef[1:1 + self.d, None], self.coef[1 + self.d:, None]
         return (2.0 * c2 * Zn + 4.0 * c4 * Zn**3) / dof
+
+    def after(self, Z: np.ndarray) -> Sigma2Model:
+        """This predictor once the columns Z (d, k) have arrived with the residual it expects for
+        them: the samples of the epoch in flight, which a plan launched before they arrive builds
+        on (its information counts them, so its sigma^2 does too).  ``after(Za).predict(Zp)`` is
+        ``predict([Za Zp])``."""
+        Z = np.asarray(Z, float)
+        return dataclasses.replace(self, ssr=self.ssr + float(np.sum(self.residual_energy(Z))),
+                                   count=self.count + Z.shape[1])
 
     def current(self) -> float:
         """sigma^2 of the linear fit of the data so far (no plan): the identified one."""

@@ -416,8 +416,9 @@ class IdentificationSession:
         sigma^2 predictor.
 
         ``ahead`` (X (n, k), U (m, k), data units): samples that will arrive before the plan starts
-        (the epoch in flight, as predicted), counted in the information the plan builds on, so its
-        design and its predicted tr Gamma are those after them too.
+        (the epoch in flight, as predicted), counted in the information the plan builds on and,
+        with a sigma^2 predictor, in the residual it expects, so its design and its predicted tr
+        Gamma are those after them too.
 
         A ``dmdc`` session plans in the reduced coordinates: the plan's ``x`` is then (H+1, k)
         reduced states, and state bounds and trim returns (per field value) do not apply (nor
@@ -438,6 +439,8 @@ class IdentificationSession:
                                                 buildup=settings.validity_buildup)
             W_past = snap.stats.ZZ if ahead is None else \
                 snap.stats.information_after(est.scaling.x(ahead[0]), est.scaling.u(ahead[1]))
+            if model is not None and ahead is not None:  # the epoch in flight's residual too
+                model = model.after(np.vstack([est.scaling.x(ahead[0]), est.scaling.u(ahead[1])]))
             return plan_inputs(method, est.fit, W_past, est.scaling, x0, u_prev, settings,
                                warm_start=warm_start, sigma2_model=model)
         sc, k = est.scaling, red.basis.k

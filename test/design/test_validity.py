@@ -183,3 +183,17 @@ def test_a_scaled_plan_reports_tr_gamma_with_the_sigma2_it_was_chosen_by():
     W = after.snapshot().stats.ZZ
     assert plan.objective == pytest.approx(plan.predicted_sigma2 * np.trace(np.linalg.inv(W)), rel=1e-6)
     assert plan.predicted_sigma2 != pytest.approx(session.estimate().sigma2, rel=1e-3)
+
+
+def test_the_epoch_in_flight_counts_in_the_predicted_sigma2_as_in_the_information():
+    # after(Za) then the plan's columns predicts what both blocks at once would: the residual sum and
+    # the degrees of freedom of the in-flight samples are added, nothing else changes
+    X0, U0, rng = initial_data(1)
+    quad = QuadraticStats(2, 1)
+    quad.add_block(X0[:, :-1], U0, X0[:, 1:])
+    model = quad.model(SufficientStats.from_data(X0, U0))
+    Za, Zp = rng.normal(size=(3, 17)), rng.normal(size=(3, 9))
+    later = model.after(Za)
+    assert later.predict(Zp) == pytest.approx(model.predict(np.hstack([Za, Zp])), rel=1e-12)
+    assert later.count == model.count + 17 and later.ssr > model.ssr
+    assert later.coef is model.coef and model.after(np.zeros((3, 0))).predict(Zp) == model.predict(Zp)

@@ -333,3 +333,39 @@ def test_a_plans_promise_is_judged_at_the_launch_two_epochs_on():
              for r in recs]  # the streamer's own name
     assert prediction_ratios(named) == prediction_ratios(recs)
     assert promise_summary([])["prediction_ratios"] == 0
+
+
+def test_a_plan_launched_ahead_prices_the_epoch_in_flights_residual(monkeypatch):
+    # session.plan with ``ahead``: the sigma^2 predictor it hands the planner has the in-flight samples'
+    # expected residual and degrees of freedom added (validity_model), as the information has their columns
+    from input_design_ros.design.validity import QuadraticStats
+    from input_design_ros.loop import session as S
+    from input_design_ros.loop.session import IdentificationSession, SessionSettings
+
+    rng = np.random.default_rng(0)
+    U = rng.uniform(-1, 1, (1, 120))
+    X = np.zeros((2, 121))
+    for k in range(120):
+        X[:, k + 1] = np.array([[0.9, 0.1], [-0.1, 0.8]]) @ X[:, k] + np.array([0.0, 0.5]) * U[0, k] \
+            + 0.05 * X[1, k] ** 2 + 0.01 * rng.standard_normal(2)
+    ss = SessionSettings(("a", "b"), ("u",), 0.1, x_trim=np.zeros(2), u_trim=np.zeros(1), offset="none",
+                         max_kept=0, quadratic_stats=True)
+    session = IdentificationSession.from_data(X, U, ss)
+    seen = []
+    real = S.plan_inputs
+
+    def recording(*args, **kw):
+        seen.append(kw["sigma2_model"])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(S, "plan_inputs", recording)
+    settings = PlanSettings(horizon_steps=10, u_min=-np.ones(1), u_max=np.ones(1), delta_max=np.ones(1), dt=0.1,
+                            validity_model="quadratic")
+    ahead = (X[:, -8:], U[:, -8:])
+    session.plan("sdp", settings, X[:, -1], U[:, -1])
+    session.plan("sdp", settings, X[:, -1], U[:, -1], ahead=ahead)
+    plain, counted = seen
+    sc = session.scaling
+    assert counted.count == plain.count + 8
+    np.testing.assert_allclose(counted.ssr, plain.after(np.vstack([sc.x(ahead[0]), sc.u(ahead[1])])).ssr)
+    assert isinstance(session.snapshot().quadratic, QuadraticStats)
