@@ -28,7 +28,7 @@ from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
-from input_design_ros.loop.streaming import PROMISE_BAND, promise_summary
+from input_design_ros.loop.streaming import PROMISE_BAND, promise_summary, reached_trace_gamma
 from input_design_ros.loop.supervisor import TARGET
 from input_design_ros.nodes.demo_graph import (
     DEMO_OPTIONS,
@@ -400,13 +400,12 @@ def _epoch_line(r: dict) -> str:
 
 
 def _table(epochs: list[dict]) -> str:
-    # what each plan reached: the tr Gamma at the launch two epochs on (loop/streaming.py)
-    at = {int(r.get("epoch", -1)): r.get("trace_gamma", math.nan) for r in epochs}
+    reached_at = reached_trace_gamma(epochs)
     lines = ["", "| epoch | start (s) | tr Gamma at launch | predicted after | holding still | reached | RMSE "
              "| solve (s) | late samples |", "|---|---|---|---|---|---|---|---|---|"]
     for r in epochs:
         e = int(r.get("epoch", -1))
-        reached = at.get(e + 2, math.nan) if e + 1 in at else math.nan
+        reached = reached_at.get(e, math.nan)
         lines.append(f"| {e} | {r.get('flight_time_s', r['start_s']):.1f} | "
                      f"{r.get('trace_gamma', math.nan):.3e} | "
                      f"{r.get('predicted_trace_gamma', math.nan):.3e} | {r.get('hold_trace_gamma', math.nan):.3e} | "

@@ -40,7 +40,7 @@ from .slew import ramp_feasible
 from .solvers import LinearProgram, SchurSDP
 from .status import DEADLINE, INFEASIBLE, MAX_ITERS, OPTIMAL, SOLVER_ERROR, USABLE
 from .trace_inverse_ipm import TraceInverseIPM
-from .validity import Sigma2Model
+from .validity import Sigma2Model, predicted
 
 FEAS_TOL = 1e-7
 
@@ -112,19 +112,27 @@ def fallback(problem: DesignProblem, method: str, status: str, message: str, t0:
     return _finish(problem, method, status, v, 0, t0, [], message, clip=False)
 
 
-def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray],
-                   deadline: float | None = None, objective: Callable[[np.ndarray], float] | None = None):
-    """The best feasible candidate plan (by ``objective``, default the true objective), else any
-    feasible point."""
-    objective = problem.objective if objective is None else objective
+def best_candidate(problem: DesignProblem, candidates, objective: Callable[[np.ndarray], float],
+                   tol: float) -> tuple[np.ndarray | None, float]:
+    """(v, objective(v)) of the candidate plan, clipped into the box, that breaks no row by more
+    than ``tol`` and has the least ``objective``; (None, inf) when none does (the earlier of two
+    equally good ones)."""
     best, best_f = None, np.inf
     cons = problem.constraints
     for c in candidates:
         c = np.clip(np.asarray(c, float).reshape(-1), cons.lb, cons.ub)
-        if cons.violation(c) <= FEAS_TOL:
+        if cons.violation(c) <= tol:
             f = objective(c)
             if f < best_f:
                 best, best_f = c, f
+    return best, best_f
+
+
+def feasible_start(problem: DesignProblem, lp: LinearProgram, candidates: list[np.ndarray],
+                   deadline: float | None = None, objective: Callable[[np.ndarray], float] | None = None):
+    """The best feasible candidate plan (by ``objective``, default the true objective), else any
+    feasible point."""
+    best, _ = best_candidate(problem, candidates, problem.objective if objective is None else objective, FEAS_TOL)
     if best is not None:
         return OPTIMAL, best
     status, v = lp.solve(np.zeros(problem.nv), deadline)
@@ -321,7 +329,7 @@ def _ccp_lp(problem, lp, v, max_iters, tol, t0, deadline) -> PlanResult:
 def priced(problem: DesignProblem, model: Sigma2Model) -> Callable[[np.ndarray], float]:
     """Plan v (nv,) -> tr Gamma after it with the sigma^2 ``model`` predicts for its columns: the
     objective a plan is finally chosen by under ``validity_model``."""
-    return lambda v: trace_gamma(problem.information(v), model.predict(problem.z_new(v)))
+    return lambda v: predicted(problem, v, model)[0]
 
 
 def _lp_vertex(problem, lp, cost, deadline):

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import DesignProblem, trace_gamma
-from .validity import Sigma2Model
+from .problem import DesignProblem
+from .validity import Sigma2Model, predicted
 
 KEPT = "kept"  # predicted no worse than holding still: flown as designed
 SHRUNK = "shrunk"  # scaled toward the hold until it is predicted no worse
@@ -45,13 +45,6 @@ class HoldCheck:
     hold_trace_gamma: float
     amplitude: float
     message: str = ""
-
-
-def predicted(problem: DesignProblem, v: np.ndarray, model: Sigma2Model | None) -> tuple[float, float]:
-    """(tr Gamma, sigma^2) predicted after flying plan v (H*m,): the sigma^2 the model predicts
-    for the plan's columns, or the identified sigma^2 without a model."""
-    s2 = problem.sigma2 if model is None else model.predict(problem.z_new(v))
-    return trace_gamma(problem.information(v), s2), s2
 
 
 def no_worse_than_holding(problem: DesignProblem, v: np.ndarray, model: Sigma2Model | None,

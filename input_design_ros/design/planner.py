@@ -22,13 +22,13 @@ from input_design_ros.identification.statistics import SufficientStats
 from input_design_ros.parameters import default
 
 from . import baselines, flight_inputs
-from .ccp import PlanResult, fallback, past, plan_ccp, priced
-from .holding import HELD, KEPT, no_worse_than_holding, predicted
+from .ccp import PlanResult, best_candidate, fallback, past, plan_ccp, priced
+from .holding import HELD, KEPT, no_worse_than_holding
 from .problem import DesignProblem, DesignSpec, InfeasibleDesign, ramp_to
 from .slew import ramp_feasible
 from .solvers import one_blas_thread
 from .status import DEADLINE, INFEASIBLE, INVALID, OPTIMAL
-from .validity import AMPLITUDES, AmplitudeChoice, Sigma2Model, choose_amplitude
+from .validity import AMPLITUDES, AmplitudeChoice, Sigma2Model, choose_amplitude, predicted
 
 PLANNERS = ("sdp", "lp", "fw", "dopt", "auto")
 # The flight-test engineer's inputs (design/flight_inputs.py) after the reference's baselines.
@@ -366,12 +366,7 @@ def _no_worse_than_the_starts(problem, init, model, settings, choice: AmplitudeC
     """The planner's scaled plan, or the best feasible start scaled by the same rule where that is
     predicted lower (sigma^2 included): the SDP's steps price no sigma^2, so its polish can end
     above the start it left; with this no planner ends above the best start it was given."""
-    cons, price = problem.constraints, priced(problem, model)
-    best, best_f = None, np.inf
-    for c in init:
-        c = np.clip(np.asarray(c, float).reshape(-1), cons.lb, cons.ub)
-        if cons.violation(c) <= FEASIBLE_TOL and (f := price(c)) < best_f:
-            best, best_f = c, f
+    best, best_f = best_candidate(problem, init, priced(problem, model), FEASIBLE_TOL)
     if best is None or best_f >= choice.trace_gamma:
         return choice
     other = choose_amplitude(problem, best, model, settings.validity_amplitudes)

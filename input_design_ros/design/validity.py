@@ -197,6 +197,14 @@ class Sigma2Model:
         return self.predict(np.zeros((self.d, 0)))
 
 
+def predicted(problem, v: np.ndarray, model: Sigma2Model | None) -> tuple[float, float]:
+    """(tr Gamma, sigma^2) predicted after flying plan v (H*m,) of ``problem`` (a
+    :class:`~input_design_ros.design.problem.DesignProblem`): the sigma^2 the model predicts for
+    the plan's columns, or the identified sigma^2 without a model."""
+    s2 = problem.sigma2 if model is None else model.predict(problem.z_new(v))
+    return trace_gamma(problem.information(v), s2), s2
+
+
 AMPLITUDES = tuple(default("validity_amplitudes"))
 
 

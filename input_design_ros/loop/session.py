@@ -437,10 +437,12 @@ class IdentificationSession:
                     sc = est.scaling
                     model = dataclasses.replace(model, seen=np.vstack([sc.x(snap.envelope[0]), sc.x(snap.envelope[1])]),
                                                 buildup=settings.validity_buildup)
-            W_past = snap.stats.ZZ if ahead is None else \
-                snap.stats.information_after(est.scaling.x(ahead[0]), est.scaling.u(ahead[1]))
-            if model is not None and ahead is not None:  # the epoch in flight's residual too
-                model = model.after(np.vstack([est.scaling.x(ahead[0]), est.scaling.u(ahead[1])]))
+            W_past = snap.stats.ZZ
+            if ahead is not None:
+                Xa, Ua = est.scaling.x(ahead[0]), est.scaling.u(ahead[1])
+                W_past = snap.stats.information_after(Xa, Ua)
+                if model is not None:  # the epoch in flight's residual too
+                    model = model.after(np.vstack([Xa, Ua]))
             return plan_inputs(method, est.fit, W_past, est.scaling, x0, u_prev, settings,
                                warm_start=warm_start, sigma2_model=model)
         sc, k = est.scaling, red.basis.k

@@ -117,22 +117,25 @@ class StreamedEpoch:
 PROMISE_BAND = (0.67, 1.5)
 
 
-def prediction_ratios(epochs: list[dict]) -> list[float]:
-    """Predicted / reached tr Gamma per epoch, from records with ``epoch``, ``predicted_trace_gamma``
-    and the tr Gamma at launch (``trace_gamma_at_launch`` or, as the planner publishes it,
-    ``trace_gamma``).  Epoch e's plan flies from epoch e+1's launch to epoch e+2's (each plan is
-    launched one epoch ahead), so what it reached is the tr Gamma at e+2's launch; epochs without
-    that record (the last two, or after a re-arm) have no ratio."""
+def reached_trace_gamma(epochs: list[dict]) -> dict[int, float]:
+    """Epoch -> the tr Gamma its plan reached, from records with ``epoch`` and the tr Gamma at
+    launch (``trace_gamma_at_launch`` or, as the planner publishes it, ``trace_gamma``).  Epoch e's
+    plan flies from epoch e+1's launch to epoch e+2's (each plan is launched one epoch ahead), so
+    what it reached is the tr Gamma at e+2's launch; epochs without both records (the last two, or
+    before a re-arm) are not in it."""
     def launch(r):
         return float(r.get("trace_gamma_at_launch", r.get("trace_gamma", float("nan"))))
 
     by_epoch = {int(r["epoch"]): r for r in epochs if "epoch" in r}
+    return {e: launch(by_epoch[e + 2]) for e in sorted(by_epoch) if e + 1 in by_epoch and e + 2 in by_epoch}
+
+
+def prediction_ratios(epochs: list[dict]) -> list[float]:
+    """Predicted / reached tr Gamma per epoch (:func:`reached_trace_gamma`), where both are finite."""
+    predicted = {int(r["epoch"]): float(r.get("predicted_trace_gamma", float("nan"))) for r in epochs if "epoch" in r}
     out = []
-    for e, r in sorted(by_epoch.items()):
-        later = by_epoch.get(e + 2)
-        if later is None or e + 1 not in by_epoch:
-            continue
-        p, reached = float(r.get("predicted_trace_gamma", float("nan"))), launch(later)
+    for e, reached in reached_trace_gamma(epochs).items():
+        p = predicted[e]
         if np.isfinite(p) and np.isfinite(reached) and reached > 0:
             out.append(p / reached)
     return out
